@@ -1,0 +1,1 @@
+"""mcdpr-sim: validation testbed for planar Mobile Cable-Driven Parallel Robots."""
