@@ -24,7 +24,7 @@ import numpy as np
 
 from .aws import Status
 from .geometry import cable_geometry, wrench_matrix_from
-from .polytope import HalfSpaces, eliminate_scalar, enumerate_vertices, facet_mask, is_flat, normalise_rows
+from .polytope import HalfSpaces, as_vertex_sets, eliminate_scalar, enumerate_vertices, facet_mask, is_flat, normalise_rows
 from .robot import Robot
 
 
@@ -59,9 +59,7 @@ class ATS:
 
         Exact where >= 0 for any half-space set; exact everywhere with ``exact=True``.
         """
-        pts = np.asarray(rts_vertices, float)
-        if pts.ndim == self.status.ndim + 1:
-            pts = pts[..., None, :]
+        pts = as_vertex_sets(rts_vertices, self.status.ndim)
         return np.where(self.status == Status.OK, self.halfspaces.margin(pts), -np.inf)
 
 

@@ -33,11 +33,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
+from functools import lru_cache
 
 import numpy as np
 
 from .geometry import cable_geometry, wrench_matrix_from
-from .polytope import HalfSpaces, eliminate_scalar, enumerate_vertices, facet_mask, is_flat
+from .polytope import HalfSpaces, as_vertex_sets, eliminate_scalar, enumerate_vertices, facet_mask, is_flat
 from .robot import Robot
 from .statics import tipping_halfspaces_from
 
@@ -91,24 +92,40 @@ def tension_set(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool =
                       degenerate_cable=geo.degenerate.any(-1), n_box_rows=2 * q)
 
 
+def _det3(M: np.ndarray) -> np.ndarray:
+    """Determinants of (..., 3, 3) by cofactors (batched LAPACK is slower for 3 x 3)."""
+    return (M[..., 0, 0] * (M[..., 1, 1] * M[..., 2, 2] - M[..., 1, 2] * M[..., 2, 1])
+            - M[..., 0, 1] * (M[..., 1, 0] * M[..., 2, 2] - M[..., 1, 2] * M[..., 2, 0])
+            + M[..., 0, 2] * (M[..., 1, 0] * M[..., 2, 1] - M[..., 1, 1] * M[..., 2, 0]))
+
+
 def kernel_vector(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit kernel vector k (..., 4) of W (..., 3, 4) by cofactors, and a singular flag (...).
 
-    k_i = (-1)^i det(W without column i); |k| is the product of W's singular values.
+    k_i = (-1)^i det(W without column i); |k| is the product of W's singular values,
+    so |k| / |W|_F^3 is a scale-free rank test.
     """
     cols = [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]]
-    k = np.stack([(-1) ** i * np.linalg.det(W[..., :, c]) for i, c in enumerate(cols)], -1)
-    nk = np.linalg.norm(k, axis=-1)
-    fro = np.linalg.norm(W, axis=(-2, -1))
+    k = np.stack([(-1) ** i * _det3(W[..., :, c]) for i, c in enumerate(cols)], -1)
+    nk = np.sqrt((k * k).sum(-1))
+    fro = np.sqrt((W * W).sum((-2, -1)))
     singular = nk <= SINGULAR_TOL * np.maximum(fro, 1e-300) ** 3
     return k / np.where(singular, 1.0, nk)[..., None], singular
 
 
 def _pinv_full_row_rank(W: np.ndarray, singular: np.ndarray) -> np.ndarray:
-    """W^T (W W^T)^-1 (..., q, 3); identity-padded where singular (result unused there)."""
+    """W^+ = W^T (W W^T)^-1 (..., q, 3) via the adjugate; identity-padded where singular (unused there)."""
     M = W @ np.swapaxes(W, -1, -2)
     M = np.where(singular[..., None, None], np.eye(3), M)
-    return np.swapaxes(np.linalg.solve(M, W), -1, -2)
+    adj = np.empty_like(M)
+    for i in range(3):
+        for j in range(3):
+            r = [x for x in range(3) if x != j]
+            c = [x for x in range(3) if x != i]
+            m = M[..., r, :][..., :, c]
+            adj[..., i, j] = (-1) ** (i + j) * (m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0])
+    inv = adj / _det3(M)[..., None, None]
+    return np.swapaxes(W, -1, -2) @ inv
 
 
 @dataclass(frozen=True)
@@ -129,9 +146,7 @@ class AWS:
         Exact where the result is >= 0 (for any half-space set) and everywhere for a
         facet-only (``exact=True``) set; -inf where status is not OK.
         """
-        pts = np.asarray(rws_vertices, float)
-        if pts.ndim == self.status.ndim + 1:
-            pts = pts[..., None, :]
+        pts = as_vertex_sets(rws_vertices, self.status.ndim)
         mu = self.halfspaces.margin(pts)
         return np.where(self.status == Status.OK, mu, -np.inf)
 
@@ -142,14 +157,32 @@ def _scale(ts: TensionSet) -> np.ndarray:
     return np.maximum(tau, 1.0) * np.maximum(np.abs(ts.W).max((-1, -2)), 1e-12)
 
 
+@lru_cache(maxsize=None)
+def _fm_pairs(q: int, n_tip: int) -> np.ndarray:
+    """Candidate pairs for rows ordered [box rows with b >= 0 (q), tipping (n_tip), box rows with b <= 0 (q)]."""
+    m = 2 * q + n_tip
+    return np.array([(i, j) for i in range(q + n_tip) for j in range(q, m)
+                     if i != j and not (i < q and j == q + n_tip + i)], dtype=int)
+
+
 def _fast(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool) -> tuple[TensionSet, AWS]:
-    if robot.n_cables != 4:
+    q = robot.n_cables
+    if q != 4:
         raise ValueError(f"the fast AWS method needs 4 cables (one degree of redundancy), the robot has "
-                         f"{robot.n_cables}; use mcdpr_sim.projection.aws_generic")
+                         f"{q}; use mcdpr_sim.projection.aws_generic_one")
     ts = tension_set(robot, rho, pose, tipping)
     k, singular = kernel_vector(ts.W)
-    Wp = _pinv_full_row_rank(ts.W, singular)
-    hs = eliminate_scalar(ts.C @ Wp, np.einsum("...mq,...q->...m", ts.C, k), ts.d)
+    Wp = np.swapaxes(_pinv_full_row_rank(ts.W, singular), -1, -2)          # (..., 3, q) rows of W^+ as columns
+    WpT = np.swapaxes(Wp, -1, -2)                                           # (..., q, 3)
+    # Box rows of each cable: the one with b = +|k_i| first, its twin (b = -|k_i|) last,
+    # so only pairs that can have opposite signs are formed (see _fm_pairs).
+    s = np.where(k >= 0, 1.0, -1.0)
+    tmax, tmin = ts.d[..., :q], -ts.d[..., q: 2 * q]
+    tip_C = ts.C[..., 2 * q:, :]
+    A = np.concatenate([s[..., None] * WpT, tip_C @ WpT, -s[..., None] * WpT], -2)
+    b = np.concatenate([np.abs(k), np.einsum("...mq,...q->...m", tip_C, k), -np.abs(k)], -1)
+    d = np.concatenate([np.where(s > 0, tmax, -tmin), ts.d[..., 2 * q:], np.where(s > 0, -tmin, tmax)], -1)
+    hs = eliminate_scalar(A, b, d, _fm_pairs(q, tip_C.shape[-2]))
     status = np.full(ts.degenerate_cable.shape, Status.OK, dtype=np.int8)
     status[hs.infeasible] = Status.EMPTY
     status[singular] = Status.SINGULAR
@@ -168,27 +201,48 @@ def aws(robot: Robot, rho: np.ndarray, pose: np.ndarray, *, tipping: bool = True
     return res
 
 
+def _compact(x: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Move true candidates first and drop the all-false tail: (B, M, k), (B, M) -> (B, K, k), (B, K)."""
+    order = np.argsort(~ok, axis=-1, kind="stable")
+    K = max(int(ok.sum(-1).max(initial=0)), 1)
+    order = order[..., :K]
+    return np.take_along_axis(x, order[..., None], -2), np.take_along_axis(ok, order, -1)
+
+
 def _tension_vertices(robot: Robot, ts: TensionSet) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (..., V, q) and mask of the tension polytope, as a product of per-base polytopes."""
+    """Vertices (B, V, q) and mask (B, V) of the tension polytope (batch B): the product of the
+    per-base polytopes, since a base's tipping rows involve only its own cables."""
     q = robot.n_cables
     jb = robot.arrays.cable_base
-    n_tip = ts.C.shape[-2] - ts.n_box_rows
-    per_base = []
+    has_tip = ts.C.shape[-2] > ts.n_box_rows
+    B = ts.d.shape[0]
+    verts, mask = np.zeros((B, 1, q)), np.ones((B, 1), bool)
     for j in range(robot.n_bases):
         cab = np.flatnonzero(jb == j)
-        rows = list(cab) + list(q + cab) + ([ts.n_box_rows + 2 * j, ts.n_box_rows + 2 * j + 1] if n_tip else [])
-        x, ok = enumerate_vertices(ts.C[..., rows, :][..., cab], ts.d[..., rows])
-        per_base.append((cab, x, ok))
-    batch = ts.d.shape[:-1]
-    verts = np.zeros(batch + (1, q))
-    mask = np.ones(batch + (1,), bool)
-    for cab, x, ok in per_base:
-        V, M = verts.shape[-2], x.shape[-2]
-        nv = np.repeat(verts, M, axis=-2)
-        nv[..., cab] = np.tile(x, (1,) * len(batch) + (V, 1))
-        verts = nv
-        mask = np.repeat(mask, M, axis=-1) & np.tile(ok, (1,) * len(batch) + (V,))
+        rows = list(cab) + list(q + cab) + ([ts.n_box_rows + 2 * j, ts.n_box_rows + 2 * j + 1] if has_tip else [])
+        x, ok = _compact(*enumerate_vertices(ts.C[:, rows][:, :, cab], ts.d[:, rows]))
+        V, M = verts.shape[1], x.shape[1]
+        verts = np.repeat(verts, M, axis=1)
+        verts[:, :, cab] = np.tile(x, (1, V, 1))
+        mask = np.repeat(mask, M, axis=1) & np.tile(ok, (1, V))
     return verts, mask
+
+
+def _flatten(x: np.ndarray, batch: tuple, sel: np.ndarray) -> np.ndarray:
+    return x.reshape((-1,) + x.shape[len(batch):])[sel]
+
+
+def _polytope_vertices(robot: Robot, ts: TensionSet, batch: tuple, sel: np.ndarray):
+    """For the flat batch indices ``sel``: AWS vertex candidates (B, V, 3), mask, status, tol."""
+    sub = TensionSet(*(_flatten(x, batch, sel) for x in (ts.C, ts.d, ts.W, ts.degenerate_cable)),
+                     n_box_rows=ts.n_box_rows)
+    tv, tmask = _tension_vertices(robot, sub)
+    wv = np.einsum("bij,bvj->bvi", sub.W, tv)
+    tol = 1e-9 * _scale(sub)
+    st = np.full(sel.shape, Status.OK, dtype=np.int8)
+    st[is_flat(wv, tmask, tol)] = Status.FLAT
+    st[~tmask.any(-1)] = Status.EMPTY
+    return wv, tmask, st, tol
 
 
 def _exact(robot: Robot, ts: TensionSet, res: AWS, which: np.ndarray) -> AWS:
@@ -197,19 +251,12 @@ def _exact(robot: Robot, ts: TensionSet, res: AWS, which: np.ndarray) -> AWS:
     sel = np.flatnonzero(which & (res.status == Status.OK))
     if sel.size == 0:
         return res
-    flat = lambda x: x.reshape((-1,) + x.shape[len(batch):])[sel]  # noqa: E731
-    sub = TensionSet(flat(ts.C), flat(ts.d), flat(ts.W), flat(ts.degenerate_cable), ts.n_box_rows)
-    hs = HalfSpaces(flat(res.halfspaces.normals), flat(res.halfspaces.offsets),
-                    flat(res.halfspaces.infeasible))
-    tv, tmask = _tension_vertices(robot, sub)
-    wv = np.einsum("bij,bvj->bvi", sub.W, tv)
-    tol = 1e-9 * _scale(sub)
-    facets = facet_mask(hs, wv, tmask, tol)
-    st = np.full(sel.shape, Status.OK, dtype=np.int8)
-    st[is_flat(wv, tmask, tol)] = Status.FLAT
-    st[~tmask.any(-1)] = Status.EMPTY
+    wv, vmask, st, tol = _polytope_vertices(robot, ts, batch, sel)
+    hs = HalfSpaces(*(_flatten(x, batch, sel) for x in (res.halfspaces.normals, res.halfspaces.offsets,
+                                                         res.halfspaces.infeasible)))
+    facets = facet_mask(hs, wv, vmask, tol)
     normals = res.halfspaces.normals.reshape((-1,) + res.halfspaces.normals.shape[len(batch):]).copy()
-    offsets = res.halfspaces.offsets.reshape((-1,) + res.halfspaces.offsets.shape[len(batch):]).copy()
+    offsets = res.halfspaces.offsets.reshape(-1, res.halfspaces.offsets.shape[-1]).copy()
     status = res.status.reshape(-1).copy()
     normals[sel] = np.where(facets[..., None], hs.normals, 0.0)
     offsets[sel] = np.where(facets, hs.offsets, np.inf)
@@ -217,6 +264,31 @@ def _exact(robot: Robot, ts: TensionSet, res: AWS, which: np.ndarray) -> AWS:
     return AWS(HalfSpaces(normals.reshape(res.halfspaces.normals.shape),
                           offsets.reshape(res.halfspaces.offsets.shape), res.halfspaces.infeasible),
                status.reshape(batch))
+
+
+def _exact_margin(robot: Robot, ts: TensionSet, res: AWS, rws: np.ndarray, which: np.ndarray):
+    """Exact mu and status at the configurations ``which`` (...): the most violated
+    half-space that is a facet, found by testing candidates in order of distance."""
+    batch = res.status.shape
+    sel = np.flatnonzero(which)
+    wv, vmask, st, tol = _polytope_vertices(robot, ts, batch, sel)
+    N = _flatten(res.halfspaces.normals, batch, sel)
+    o = _flatten(res.halfspaces.offsets, batch, sel)
+    pts = np.broadcast_to(rws, batch + rws.shape[-2:]).reshape((-1,) + rws.shape[-2:])[sel]
+    dist = (o[:, :, None] - N @ np.swapaxes(pts, -1, -2)).min(-1)                  # (B, L)
+    order = np.argsort(dist, axis=-1)
+    mu = np.full(sel.shape, np.inf)
+    todo = np.flatnonzero(st == Status.OK)
+    for r in range(order.shape[1]):
+        if todo.size == 0:
+            break
+        l = order[todo, r]
+        cand = HalfSpaces(N[todo, l][:, None], o[todo, l][:, None], np.zeros(todo.size, bool))
+        hit = facet_mask(cand, wv[todo], vmask[todo], tol[todo])[:, 0] | ~np.isfinite(o[todo, l])
+        mu[todo[hit]] = dist[todo[hit], l[hit]]
+        todo = todo[~hit]
+    mu[st != Status.OK] = -np.inf
+    return sel, mu, st
 
 
 @dataclass(frozen=True)
@@ -236,9 +308,12 @@ def capacity_margin(robot: Robot, rho: np.ndarray, pose: np.ndarray, rws_vertice
     """
     ts, res = _fast(robot, rho, pose, tipping)
     status = res.status
-    mu = res.margin(rws_vertices)
+    rws = as_vertex_sets(rws_vertices, status.ndim)
+    mu = res.margin(rws)
     outside = (status == Status.OK) & (mu <= 1e-9 * _scale(ts))
     if outside.any():
-        res = _exact(robot, ts, res, outside)
-        mu = np.where(outside, res.margin(rws_vertices), mu)
-    return Margin(mu=mu, status=res.status)
+        sel, mu_ex, st_ex = _exact_margin(robot, ts, res, rws, outside)
+        mu, status = mu.reshape(-1).copy(), status.reshape(-1).copy()
+        mu[sel], status[sel] = mu_ex, st_ex
+        mu, status = mu.reshape(res.status.shape), status.reshape(res.status.shape)
+    return Margin(mu=mu, status=status)

@@ -41,7 +41,7 @@ class HalfSpaces:
         points inside and a lower bound outside (see ``facet_mask`` for exact
         exterior values). A set with no half-space gives +inf.
         """
-        s = self.offsets[..., None, :] - np.einsum("...ln,...vn->...vl", self.normals, points)
+        s = self.offsets[..., None, :] - points @ np.swapaxes(self.normals, -1, -2)
         return s.min(axis=(-1, -2))
 
     def select(self, mask: np.ndarray) -> "HalfSpaces":
@@ -50,48 +50,66 @@ class HalfSpaces:
                           np.where(mask, self.offsets, np.inf), self.infeasible)
 
 
+def as_vertex_sets(points: np.ndarray, batch_ndim: int) -> np.ndarray:
+    """Points as vertex sets (..., V, n): a single point per configuration (..., n) gets V = 1.
+
+    Vertex sets must carry the batch axes (size 1 to broadcast): ndim = batch_ndim + 2.
+    """
+    pts = np.asarray(points, float)
+    return pts if pts.ndim == batch_ndim + 2 else pts[..., None, :]
+
+
 def normalise_rows(A: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scale rows of A x <= d to unit norm. Returns (A, d, zero) with zero (..., m)
     the rows whose normal vanishes (kept as 0 x <= d)."""
-    norm = np.linalg.norm(A, axis=-1)
+    norm = np.sqrt((A * A).sum(-1))
     zero = norm <= ZERO_TOL * np.maximum(1.0, np.abs(d))
     s = np.where(zero, 1.0, norm)
     return A / s[..., None], d / s, zero
 
 
-def eliminate_scalar(A: np.ndarray, b: np.ndarray, d: np.ndarray) -> HalfSpaces:
+def eliminate_scalar(A: np.ndarray, b: np.ndarray, d: np.ndarray, pairs: np.ndarray | None = None) -> HalfSpaces:
     """Project {(x, lam) : A x + b lam <= d} onto x (Fourier-Motzkin, one variable).
 
     Parameters
     ----------
     A : (..., m, n), b : (..., m), d : (..., m). Rows should be pre-scaled so that
-        |[A_i, b_i]| = 1 (``normalise_rows`` on the stacked row does that).
+        |b_i| <= 1 (the zero test on b is absolute).
+    pairs : (P, 2) int, optional. Candidate row pairs (i, j); a pair counts where
+        b_i > 0 > b_j. Default: every ordered pair. Callers that know which rows
+        can have which sign pass fewer.
 
     Returns
     -------
-    HalfSpaces with m + m*m slots: row i itself where b_i = 0, and for every
-    pair (i, j) with b_i > 0 > b_j the combination (-b_j) row_i + b_i row_j,
-    which is free of lam. Together they describe the projection exactly; many
-    are redundant (see ``facet_mask``).
+    HalfSpaces with P slots (m + P if some b_i = 0): row i itself where b_i = 0, and for every valid
+    pair the combination (-b_j) row_i + b_i row_j, which is free of lam.
+    Together they describe the projection exactly; many are redundant (see
+    ``facet_mask``).
     """
     m = A.shape[-2]
+    if pairs is None:
+        pairs = _all_pairs(m)
+    i, j = pairs[:, 0], pairs[:, 1]
     zero = np.abs(b) <= ZERO_TOL
-    pos, neg = (b > ZERO_TOL), (b < -ZERO_TOL)
-    # Pair (i, j): alpha = -b_j > 0 on row i (b_i > 0), beta = b_i > 0 on row j (b_j < 0).
-    alpha = -b[..., None, :]                                  # (..., 1, m) indexed [i, j] -> -b_j
-    beta = b[..., :, None]                                    # (..., m, 1) -> b_i
-    N = alpha[..., None] * A[..., :, None, :] + beta[..., None] * A[..., None, :, :]   # (..., m, m, n)
-    o = alpha * d[..., :, None] + beta * d[..., None, :]                              # (..., m, m)
-    valid = pos[..., :, None] & neg[..., None, :]
-    batch = A.shape[:-2]
-    N = np.concatenate([A, N.reshape(batch + (m * m, A.shape[-1]))], axis=-2)
-    o = np.concatenate([d, o.reshape(batch + (m * m,))], axis=-1)
-    valid = np.concatenate([zero, valid.reshape(batch + (m * m,))], axis=-1)
+    bi, bj = b[..., i], b[..., j]
+    valid = (bi > ZERO_TOL) & (bj < -ZERO_TOL)
+    alpha, beta = -bj, bi                      # both > 0 on valid pairs
+    N = alpha[..., None] * A[..., i, :] + beta[..., None] * A[..., j, :]
+    o = alpha * d[..., i] + beta * d[..., j]
+    if zero.any():   # rows free of lam pass through; rare, so their slots exist only when needed
+        N = np.concatenate([A, N], axis=-2)
+        o = np.concatenate([d, o], axis=-1)
+        valid = np.concatenate([zero, valid], axis=-1)
     N, o, degenerate = normalise_rows(N, o)
     # A vanishing normal is the statement 0 <= o: drop it, or flag the set empty.
     infeasible = (valid & degenerate & (o < -1e-9)).any(axis=-1)
     keep = valid & ~degenerate
     return HalfSpaces(np.where(keep[..., None], N, 0.0), np.where(keep, o, np.inf), infeasible)
+
+
+@lru_cache(maxsize=None)
+def _all_pairs(m: int) -> np.ndarray:
+    return np.array([(i, j) for i in range(m) for j in range(m) if i != j], dtype=int)
 
 
 @lru_cache(maxsize=None)
@@ -111,19 +129,25 @@ def enumerate_vertices(C: np.ndarray, d: np.ndarray, tol: float = 1e-9) -> tuple
     combos = _combinations(m, k)                               # (M, k)
     Cs = C[..., combos, :]                                     # (..., M, k, k)
     ds = d[..., combos]                                        # (..., M, k)
-    det = np.linalg.det(Cs)
     scale = np.prod(np.linalg.norm(Cs, axis=-1), axis=-1)
-    ok = np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)
-    eye = np.eye(k)
-    Cs = np.where(ok[..., None, None], Cs, eye)
-    x = np.linalg.solve(Cs, ds[..., None])[..., 0]
+    if k == 2:   # Cramer's rule: batched LAPACK calls cost more than the arithmetic here
+        det = Cs[..., 0, 0] * Cs[..., 1, 1] - Cs[..., 0, 1] * Cs[..., 1, 0]
+        ok = np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)
+        inv = 1.0 / np.where(ok, det, 1.0)
+        x = np.stack([(ds[..., 0] * Cs[..., 1, 1] - ds[..., 1] * Cs[..., 0, 1]) * inv,
+                      (Cs[..., 0, 0] * ds[..., 1] - Cs[..., 1, 0] * ds[..., 0]) * inv], -1)
+    else:
+        det = np.linalg.det(Cs)
+        ok = np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)
+        Cs = np.where(ok[..., None, None], Cs, np.eye(k))
+        x = np.linalg.solve(Cs, ds[..., None])[..., 0]
     resid = np.einsum("...mk,...Mk->...Mm", C, x) - d[..., None, :]
     row_scale = np.linalg.norm(C, axis=-1)[..., None, :] * np.maximum(1.0, np.abs(x)).max(-1, keepdims=True)
     feasible = (resid <= tol * np.maximum(row_scale, np.abs(d)[..., None, :] + 1.0)).all(-1)
     return x, ok & feasible
 
 
-def facet_mask(hs: HalfSpaces, vertices: np.ndarray, vmask: np.ndarray, tol: float) -> np.ndarray:
+def facet_mask(hs: HalfSpaces, vertices: np.ndarray, vmask: np.ndarray, tol: np.ndarray) -> np.ndarray:
     """Which half-spaces are facets of a full-dimensional 3-D polytope.
 
     A valid half-space is a facet iff its plane holds three non-collinear
@@ -131,19 +155,24 @@ def facet_mask(hs: HalfSpaces, vertices: np.ndarray, vmask: np.ndarray, tol: flo
     is the plane-incidence tolerance in the units of x. Returns (..., L) bool.
     """
     tol = np.asarray(tol, float)[..., None]
-    dist = hs.offsets[..., :, None] - np.einsum("...ln,...vn->...lv", hs.normals, vertices)
-    on = (np.abs(dist) <= tol[..., None]) & vmask[..., None, :] & hs.used[..., :, None]     # (..., L, V)
+    # Centre the points so the scatter below does not cancel large squares.
+    w_all = vmask.astype(float)
+    c = (w_all[..., None] * vertices).sum(-2) / np.maximum(w_all.sum(-1), 1.0)[..., None]
+    v = np.where(vmask[..., None], vertices - c[..., None, :], 0.0)
+    off = hs.offsets - np.einsum("...ln,...n->...l", hs.normals, c)
+    dist = off[..., :, None] - hs.normals @ np.swapaxes(v, -1, -2)                 # (..., L, V)
+    on = (np.abs(dist) <= tol[..., None]) & vmask[..., None, :] & hs.used[..., :, None]
     w = on.astype(float)
     cnt = w.sum(-1)
-    mean = np.einsum("...lv,...vn->...ln", w, vertices) / np.maximum(cnt, 1.0)[..., None]
-    dev = vertices[..., None, :, :] - mean[..., :, None, :]                       # (..., L, V, n)
-    S = np.einsum("...lv,...lvi,...lvj->...lij", w, dev, dev)                     # scatter (..., L, 3, 3)
+    s1 = w @ v                                                                      # (..., L, 3)
+    vv = (v[..., :, None] * v[..., None, :]).reshape(v.shape[:-1] + (9,))
+    S = (w @ vv).reshape(w.shape[:-1] + (3, 3)) - s1[..., :, None] * s1[..., None, :] / np.maximum(cnt, 1.0)[..., None, None]
     # Second invariant (sum of principal 2x2 minors) ~ lambda1 lambda2 on a plane:
     # zero iff the on-plane vertices are collinear.
     e2 = (S[..., 0, 0] * S[..., 1, 1] - S[..., 0, 1] ** 2 + S[..., 0, 0] * S[..., 2, 2] - S[..., 0, 2] ** 2
           + S[..., 1, 1] * S[..., 2, 2] - S[..., 1, 2] ** 2)
     tr = S[..., 0, 0] + S[..., 1, 1] + S[..., 2, 2]
-    return (cnt >= 3) & (e2 > (10 * tol) ** 2 * np.maximum(tr, tol ** 2))
+    return (cnt >= 3) & (e2 > (1e3 * tol) ** 2 * np.maximum(tr, tol ** 2))
 
 
 def is_flat(vertices: np.ndarray, vmask: np.ndarray, tol: float) -> np.ndarray:

@@ -1,0 +1,44 @@
+"""Shared test helpers: robot variants and seeded configuration samplers."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+
+import numpy as np
+
+from mcdpr_sim.robot import ROBOTS_DIR, Robot, robot_from_dict
+
+DEFAULT_FILE = ROBOTS_DIR / "planar_fastkit.toml"
+
+
+def default_dict() -> dict:
+    return tomllib.loads(DEFAULT_FILE.read_text())
+
+
+def variant(**changes) -> Robot:
+    """The default robot with changes: base_mass (kg), tau_min / tau_max (N) on every cable."""
+    d = copy.deepcopy(default_dict())
+    if "base_mass" in changes:
+        for b in d["bases"]:
+            b["mass"] = changes["base_mass"]
+    for key in ("tau_min", "tau_max"):
+        if key in changes:
+            for c in d["cables"]:
+                c[key] = changes[key]
+    return robot_from_dict(d, source="variant")
+
+
+def sample_configs(rng: np.random.Generator, n: int, phi_max: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """rho (n, 2) and pose (n, 3) with the platform between the exits of the default layout."""
+    rho2 = rng.uniform(1.6, 4.0, n)
+    lo, hi = 0.35 + 0.2, rho2 - 0.35 - 0.2           # keep the corners off the exit lines
+    x = lo + (hi - lo) * rng.uniform(0.0, 1.0, n)
+    y = rng.uniform(0.3, 1.9, n)
+    phi = rng.uniform(-phi_max, phi_max, n)
+    return np.stack([np.zeros(n), rho2], -1), np.stack([x, y, phi], -1)
+
+
+def sample_wrenches(rng: np.random.Generator, n: int, scale: float = 1.0) -> np.ndarray:
+    """Wrenches (n, 3) N, N, N m around the weight of a few kg: a mix inside and outside the AWS."""
+    return np.stack([rng.uniform(-40, 40, n), rng.uniform(-30, 80, n), rng.uniform(-8, 8, n)], -1) * scale
