@@ -26,8 +26,10 @@ Model layout (names from the helpers below, frames in ``frames.py``)
   damping acts on the joint velocity, so to follow rho(t) without lag command
   ``ctrl = rho_ref + (kv / kp) * rho_dot_ref``. Force unlimited: traction limits
   are the controller's business.
-- each passive base: a joint equality ``brake_<base>`` holding ``<base>_x`` at its
-  rho (a stiff hold; ``data.eq_active`` releases it).
+- every base: a joint equality ``brake_<base>`` holding ``<base>_x`` at its rho (a
+  stiff hold). Engaged from the start on passive bases; on the active base it is a
+  parking brake, released at the start (``set_brake`` engages it and moves its hold
+  point).
 - a keyframe ``initial`` (qpos and ctrl of the initial configuration) and, in the
   scene part, cameras ``overview`` (fixed, frames the whole robot over its rho
   range) and ``platform_track`` (follows the platform).
@@ -66,6 +68,19 @@ class ModelBuildError(ValueError):
 
 def _fail(where: str, problem: str, fix: str) -> ModelBuildError:
     return ModelBuildError(f"{where}: {problem}; {fix}")
+
+
+#: MJCF written by ``MjSpec.to_xml`` keeps 6 significant digits. Numbers the generator
+#: derives (inertia, gains, camera and visual sizes, the default pose) are rounded to
+#: that, so the committed files compile to exactly the in-memory model.
+XML_DIGITS = 6
+
+
+def _sig(x):
+    """x rounded to XML_DIGITS significant digits (float or sequence of floats)."""
+    if np.ndim(x):
+        return [float(f"{v:.{XML_DIGITS}g}") for v in np.asarray(x, float).ravel()]
+    return float(f"{float(x):.{XML_DIGITS}g}")
 
 
 # --------------------------------------------------------------------------- options
@@ -115,9 +130,9 @@ class PhysicsOptions:
     drive_damping_ratio: float = 1.0
 
     def drive_gains(self, mass: float) -> tuple[float, float]:
-        """Position-servo gains (kp N/m, kv N s/m) of a base of ``mass`` kg."""
+        """Position-servo gains (kp N/m, kv N s/m) of a base of ``mass`` kg (6 significant digits)."""
         w = 2.0 * math.pi * self.drive_hz
-        return mass * w * w, 2.0 * self.drive_damping_ratio * mass * w
+        return _sig(mass * w * w), _sig(2.0 * self.drive_damping_ratio * mass * w)
 
 
 DEFAULT_OPTIONS = PhysicsOptions()
@@ -254,7 +269,8 @@ def default_pose(robot: Robot, rho: np.ndarray | None = None) -> np.ndarray:
     """A hanging initial pose (3,) (x m, y m, phi rad) for base positions rho (p,).
 
     x midway between the innermost exits of the outermost bases (midway over all
-    exits with one base), y at the mean exit height, phi = 0.
+    exits with one base), y at the mean exit height, phi = 0; rounded to
+    XML_DIGITS significant digits so that the written model is exact.
     """
     rho = robot.default_rho() if rho is None else np.asarray(rho, float)
     a = robot.arrays
@@ -264,7 +280,15 @@ def default_pose(robot: Robot, rho: np.ndarray | None = None) -> np.ndarray:
         x = 0.5 * (ex[:, 0].min() + ex[:, 0].max())
     else:
         x = 0.5 * (ex[a.cable_base == left, 0].max() + ex[a.cable_base == right, 0].min())
-    return np.array([x, float(ex[:, 1].mean()), 0.0])
+    return np.array([_sig(x), _sig(ex[:, 1].mean()), 0.0])
+
+
+def _checked_rho(robot: Robot, rho) -> np.ndarray:
+    p = robot.n_bases
+    rho = np.asarray(rho, float)
+    if rho.shape != (p,) or not np.all(np.isfinite(rho)):
+        raise _fail("rho", f"expected {p} finite base positions (m), got {rho!r}", f"pass an array of shape ({p},)")
+    return rho
 
 
 def validate_configuration(robot: Robot, rho: np.ndarray, pose: np.ndarray,
@@ -273,15 +297,13 @@ def validate_configuration(robot: Robot, rho: np.ndarray, pose: np.ndarray,
 
     Checks: rho (p,) finite and within each base's bounds; pose (3,) finite; bases
     (with their foot spheres) not overlapping at rho, nor able to overlap within
-    their rho bounds; the platform able to hang between its exits (narrower than
-    the gap between the outermost bases' inner exits, attachments inside the exits'
-    span, above the ground and below the highest exit); no zero-length cable.
+    their rho bounds; no zero-length cable; the platform able to hang between its
+    exits (narrower than the gap between the outermost bases' inner exits,
+    attachments inside the exits' span, above the ground and below the highest exit).
     """
     p = robot.n_bases
-    rho = np.asarray(rho, float)
+    rho = _checked_rho(robot, rho)
     pose = np.asarray(pose, float)
-    if rho.shape != (p,) or not np.all(np.isfinite(rho)):
-        raise _fail("rho", f"expected {p} finite base positions (m), got {rho!r}", f"pass an array of shape ({p},)")
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
         raise _fail("pose", f"expected a finite (x, y, phi) in m, m, rad, got {pose!r}", "pass an array of shape (3,)")
     tol = 1e-12
@@ -305,6 +327,11 @@ def validate_configuration(robot: Robot, rho: np.ndarray, pose: np.ndarray,
                         "tighten the bounds so the contact spans (plus the foot radius) stay apart")
     geo = cable_geometry(robot, rho, pose)
     ex, att = geo.exits, geo.attachments
+    for i, c in enumerate(robot.cables):
+        if geo.length[i] < MIN_MODEL_CABLE_LENGTH:
+            raise _fail(f"cables[{i}]", f"cable {c.name!r} has length {geo.length[i]:.3g} m (< "
+                        f"{MIN_MODEL_CABLE_LENGTH} m): its exit and attachment coincide, the tendon has no "
+                        "direction", "move the platform (pose) or the exit/attachment point")
     width = att[:, 0].max() - att[:, 0].min()
     if p >= 2:
         left, right = order[0], order[-1]
@@ -321,11 +348,6 @@ def validate_configuration(robot: Robot, rho: np.ndarray, pose: np.ndarray,
     if att[:, 1].min() <= 0.0 or att[:, 1].max() >= ex[:, 1].max():
         raise _fail("pose", f"platform at {pose.tolist()} is not between the ground and the highest exit "
                     f"({ex[:, 1].max():.4g} m)", "give a height y inside that range")
-    for i, c in enumerate(robot.cables):
-        if geo.length[i] < MIN_MODEL_CABLE_LENGTH:
-            raise _fail(f"cables[{i}]", f"cable {c.name!r} has length {geo.length[i]:.3g} m (< "
-                        f"{MIN_MODEL_CABLE_LENGTH} m): its exit and attachment coincide, the tendon has no "
-                        "direction", "move the platform (pose) or the exit/attachment point")
 
 
 # --------------------------------------------------------------------------- building
@@ -336,12 +358,12 @@ _PLATFORM_RGBA = (0.85, 0.55, 0.2, 1.0)
 _CABLE_RGBA = (0.9, 0.9, 0.2, 1.0)
 _SITE_RGBA = (0.9, 0.2, 0.2, 1.0)
 #: Camera on -y looking along +y, x right and z up (rotation of +90 deg about x).
-_CAMERA_QUAT = [math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0]
+_CAMERA_QUAT = [1.0, 1.0, 0.0, 0.0]          # the compiler normalises it
 
 
 def _visual_geom(body, name, size, pos, rgba):
     g = body.add_geom()
-    g.name, g.type, g.size, g.pos, g.rgba = name, mujoco.mjtGeom.mjGEOM_BOX, size, pos, rgba
+    g.name, g.type, g.size, g.pos, g.rgba = name, mujoco.mjtGeom.mjGEOM_BOX, _sig(size), _sig(pos), rgba
     g.contype = g.conaffinity = 0
     g.group = 1
     g.mass = 0.0
@@ -366,7 +388,7 @@ def _add_base(spec, base, rho, options):
     body.mass = base.mass
     body.ipos = frames.point_to_mj(base.cog)
     # Inertia of a uniform box span x height (only the dynamics use it, not the statics).
-    inertia = base.mass * (span ** 2 + height ** 2) / 12.0
+    inertia = _sig(base.mass * (span ** 2 + height ** 2) / 12.0)
     body.inertia = [inertia, inertia, inertia]
     r = options.foot_radius
     _visual_geom(body, f"{base.name}_chassis", [span / 2, 0.1, (height - r) / 2],
@@ -478,11 +500,11 @@ def _add_scene(spec: mujoco.MjSpec, robot: Robot) -> None:
     x0, x1, ytop = _workspace_box(robot)
     floor = spec.worldbody.add_geom()
     floor.name, floor.type, floor.material = FLOOR_GEOM, mujoco.mjtGeom.mjGEOM_PLANE, "grid"
-    floor.size = [max(5.0, x1 - x0), 2.0, 0.05]
-    floor.pos = [0.5 * (x0 + x1), 0.0, 0.0]
+    floor.size = _sig([max(5.0, x1 - x0), 2.0, 0.05])
+    floor.pos = _sig([0.5 * (x0 + x1), 0.0, 0.0])
     floor.contype, floor.conaffinity = 0, 1
     light = spec.worldbody.add_light()
-    light.name, light.pos, light.dir = "top", [0.5 * (x0 + x1), -2.0, ytop + 3.0], [0.0, 0.5, -1.0]
+    light.name, light.pos, light.dir = "top", _sig([0.5 * (x0 + x1), -2.0, ytop + 3.0]), [0.0, 0.5, -1.0]
     light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
     light.castshadow = False
     # Cameras on -y looking along +y (x right, z up: the paper picture), 45 deg fovy, 4:3.
@@ -491,7 +513,7 @@ def _add_scene(spec: mujoco.MjSpec, robot: Robot) -> None:
     w, h = (x1 - x0) + 0.4, ytop + 0.4
     dist = 1.05 * max(w / 2 / (t * 4 / 3), h / 2 / t)
     cam = spec.worldbody.add_camera()
-    cam.name, cam.pos, cam.quat, cam.fovy = "overview", [0.5 * (x0 + x1), -dist, 0.5 * ytop], quat, 45.0
+    cam.name, cam.pos, cam.quat, cam.fovy = "overview", _sig([0.5 * (x0 + x1), -dist, 0.5 * ytop]), quat, 45.0
 
 
 def _add_keyframe(spec, robot, rho, pose):
@@ -528,7 +550,7 @@ def build_spec(robot: Robot, rho: np.ndarray | None = None, pose: np.ndarray | N
     leaves out the floor, lights and cameras (the ``<robot>.xml`` part). Raises
     ModelBuildError for input MuJoCo would silently mishandle.
     """
-    rho = robot.default_rho() if rho is None else np.asarray(rho, float)
+    rho = robot.default_rho() if rho is None else _checked_rho(robot, rho)
     pose = default_pose(robot, rho) if pose is None else np.asarray(pose, float)
     validate_configuration(robot, rho, pose, options)
     spec = mujoco.MjSpec()
@@ -741,7 +763,8 @@ def _readme(robot: Robot, source: str, model: mujoco.MjModel, options: PhysicsOp
         "- Cables: a spatial tendon exit site -> attachment site, a `motor` with gear -1:",
         "  ctrl = tension (N), ctrlrange [0, tau_max]; tau_min is kept by the controller.",
         "- Active base: position servo `drive_<base>` on its slide x (ctrl = rho in m);",
-        "  passive bases: joint equality `brake_<base>` holding rho.",
+        "  every base: joint equality `brake_<base>` holding rho (engaged on passive bases,",
+        "  a released parking brake on the active one).",
         f"- Options: dt = {options.timestep} s, implicitfast, Newton, tolerance {options.tolerance:g},",
         f"  elliptic cones, impratio {options.impratio:g}, frictionless feet (condim "
         f"{options.foot_condim}), foot solref {list(options.foot_solref)}, solimp {list(options.foot_solimp)}.",
@@ -766,14 +789,46 @@ def model_files(robot: Robot, source: str, options: PhysicsOptions = DEFAULT_OPT
     }
 
 
+#: MjModel fields that must be identical between the written files and build_model.
+COMPARED_FIELDS = (
+    "qpos0", "body_pos", "body_quat", "body_mass", "body_inertia", "body_ipos", "body_iquat",
+    "jnt_type", "jnt_axis", "jnt_pos", "dof_damping", "dof_armature",
+    "geom_type", "geom_pos", "geom_size", "geom_condim", "geom_priority", "geom_friction",
+    "geom_solref", "geom_solimp", "geom_contype", "geom_conaffinity",
+    "site_pos", "tendon_length0", "actuator_gear", "actuator_gainprm", "actuator_biasprm",
+    "actuator_ctrlrange", "actuator_trntype", "eq_data", "eq_active0", "eq_solref", "eq_solimp",
+    "key_qpos", "key_ctrl", "cam_pos", "cam_quat", "cam_mode",
+)
+
+
+def model_differences(a: mujoco.MjModel, b: mujoco.MjModel) -> list[str]:
+    """Names of COMPARED_FIELDS and options that differ (exact comparison) between two models."""
+    out = [f for f in COMPARED_FIELDS if not np.array_equal(getattr(a, f), getattr(b, f))]
+    for f in ("timestep", "gravity", "integrator", "solver", "cone", "impratio", "tolerance",
+              "iterations", "ls_iterations"):
+        if not np.array_equal(getattr(a.opt, f), getattr(b.opt, f)):
+            out.append(f"opt.{f}")
+    return out
+
+
 def write_model_files(robot: Robot, out_dir: str | Path, source: str | None = None,
                       options: PhysicsOptions = DEFAULT_OPTIONS) -> Path:
-    """Write ``out_dir/<robot.name>/{<robot.name>.xml, scene.xml, README.md}``; returns that folder."""
+    """Write ``out_dir/<robot.name>/{<robot.name>.xml, scene.xml, README.md}``; returns that folder.
+
+    Raises ModelBuildError when the written scene does not compile to exactly the
+    model ``build_model`` gives (a number in the robot file with more digits than
+    MJCF keeps).
+    """
     folder = Path(out_dir) / robot.name
     folder.mkdir(parents=True, exist_ok=True)
     src = source if source is not None else (robot.source or "(in memory)")
     for name, text in model_files(robot, src, options).items():
         (folder / name).write_text(text)
+    diff = model_differences(mujoco.MjModel.from_xml_path(str(folder / "scene.xml")),
+                             build_model(robot, options=options))
+    if diff:
+        raise _fail(src, f"the written MJCF differs from the in-memory model in {diff}",
+                    f"write the robot file's numbers with at most {XML_DIGITS} significant digits")
     return folder
 
 

@@ -1,0 +1,16 @@
+<mujoco model="planar_fastkit scene">
+  <include file="planar_fastkit.xml"/>
+
+  <compiler angle="radian"/>
+
+  <asset>
+    <texture type="2d" colorspace="auto" name="grid" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.2 0.3" width="300" height="300"/>
+    <material name="grid" texture="grid" texrepeat="5 5"/>
+  </asset>
+
+  <worldbody>
+    <geom name="floor" size="5 2 0.05" pos="2 0 0" type="plane" contype="0" material="grid"/>
+    <camera name="overview" quat="0.707107 0.707107 0 0" pos="2 -4.84804 1"/>
+    <light name="top" castshadow="false" pos="2 -2 5" dir="0 0.447214 -0.894427" type="directional"/>
+  </worldbody>
+</mujoco>
