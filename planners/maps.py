@@ -1,0 +1,324 @@
+"""Efficiency maps mu(k, rho_2) and nu(k, rho_2) for any segment time (paper Figs. 6-8).
+
+The AWS and ATS half-spaces depend on the configuration (path point k, active
+base position rho_2) only. They are computed once per configuration with the
+analytic core's batched ``aws`` / ``ats`` and folded with the time law:
+
+    mu_k(rho_2; T) = min_l (o_l - |n_l| . h - n_l . w_k(T)),  w_k(T) = c_k + e_k x,  x = T^-2
+                   = min_l (a_l - b_l x)
+
+(``h`` the RWS box half-widths: the box vertex farthest along n_l is w + |n_l| h),
+and likewise nu_k(rho_2; T) = min_l (a'_l - b'_l y), y = 1 / T. So each
+configuration carries a few lines in x; evaluating every time is one small min.
+
+Exactness: the fast (Fourier-Motzkin) half-spaces give mu exactly where mu >= 0
+and its exact sign elsewhere (``mcdpr_sim.aws``), which is all the planner
+uses: the feasible x interval [x_lo, x_hi] (all lines >= 0) is exact, and inside
+it the minimum over the lines is the exact margin. Outside it a map value is -inf.
+
+Pruning (exact): the x range of the time grid, clipped to the feasible interval,
+is cut into pieces [u0, u1]; on a piece the lower envelope E(x) <= U :=
+min_l max(f_l(u0), f_l(u1)), so a line whose minimum over the piece exceeds U is
+never the minimum there. Lines dropped on every piece are dropped; typically a
+few of the ~32 AWS half-spaces survive.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcdpr_sim.ats import ats
+from mcdpr_sim.aws import Status, aws
+from mcdpr_sim.robot import Robot
+
+from .task import Task
+from .trajectory import PathSamples, path_samples
+
+#: Lines whose interval minimum is within this (relative) of the envelope bound are kept.
+#: Keeping a redundant line is harmless; this only guards the test against rounding.
+PRUNE_RTOL = 1e-9
+#: Pieces of the time range tested separately when pruning (more pieces: fewer lines kept).
+PRUNE_PIECES = 16
+
+
+@dataclass(frozen=True)
+class MarginLines:
+    """Margin as a function of the time variable x = T^-power at each map cell.
+
+    margin(k, r; x) = min_l (a[k, r, l] - b[k, r, l] x) for x_lo[k, r] <= x <= x_hi[k, r],
+    -inf outside (constraint violated, configuration degenerate, or not computed).
+
+    Attributes
+    ----------
+    a, b : [K, N, L] lines (units of the margin: N / N m for mu, m/s / rad/s for nu).
+    x_lo, x_hi : [K, N] feasible interval of x (s^-power); empty (lo > hi) when infeasible.
+    power : 2 for mu (acceleration ~ T^-2), 1 for nu (velocity ~ T^-1).
+    x_range : (x_min, x_max) the lines are exact for (from the task's time grid).
+    n_lines : [K] int, lines in use at each point (slots beyond are +inf padding).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    x_lo: np.ndarray
+    x_hi: np.ndarray
+    power: int
+    x_range: tuple[float, float]
+    n_lines: np.ndarray
+
+    def x_of(self, T) -> np.ndarray:
+        """x = T^-power for segment times T (...) in s."""
+        return np.asarray(T, float) ** (-self.power)
+
+    def evaluate(self, k: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """Margins [m, n, N] at points k (n,) for times T (m,) s; -inf where infeasible.
+
+        Raises ValueError if a time lies outside the range the lines were pruned for.
+        """
+        x = self.x_of(np.atleast_1d(T))
+        lo, hi = self.x_range
+        if np.any(x < lo * (1 - 1e-12)) or np.any(x > hi * (1 + 1e-12)):
+            raise ValueError(f"segment times {np.atleast_1d(T).tolist()} s lie outside the range the maps "
+                             f"were built for (x = T^-{self.power} in [{lo:.6g}, {hi:.6g}]); rebuild the maps "
+                             "with that time range")
+        L = max(int(self.n_lines[k].max(initial=1)), 1)
+        a, b = self.a[k, :, :L], self.b[k, :, :L]                     # (n, N, L)
+        xs = x[:, None, None, None]
+        m = (a[None] - b[None] * xs).min(-1)                          # (m, n, N)
+        ok = (xs[..., 0] >= self.x_lo[k][None]) & (xs[..., 0] <= self.x_hi[k][None]) & (m >= 0)
+        return np.where(ok, m, -np.inf)
+
+
+def _lines(normals: np.ndarray, offsets: np.ndarray, status: np.ndarray, c: np.ndarray, e: np.ndarray,
+           box: np.ndarray, x_range: tuple[float, float], power: int):
+    """Fold half-spaces (C, L, 3), (C, L) with w = c + e x (C, 3) into pruned lines.
+
+    Returns a (C, L'), b (C, L'), x_lo (C,), x_hi (C,).
+    """
+    # Keep only slots used somewhere in the batch (the FM pair pattern is shared: ~32 of 156).
+    cols = np.flatnonzero(np.isfinite(offsets).any(0))
+    normals, offsets = normals[:, cols], offsets[:, cols]
+    used = np.isfinite(offsets)
+    nz = np.where(used[..., None], normals, 0.0)
+    a = np.where(used, offsets - np.abs(nz) @ box - np.einsum("cln,cn->cl", nz, c), np.inf)
+    b = np.einsum("cln,cn->cl", nz, e)
+    # Feasible x interval: a - b x >= 0 on every line.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = a / b
+    x_hi = np.where(used & (b > 0), r, np.inf).min(-1)
+    x_lo = np.where(used & (b < 0), r, -np.inf).max(-1)
+    flat_bad = (used & (b == 0) & (a < 0)).any(-1) | (status != Status.OK)
+    x_lo = np.where(flat_bad, np.inf, x_lo)
+    x_hi = np.where(flat_bad, -np.inf, x_hi)
+    u0 = np.maximum(x_range[0], x_lo)
+    u1 = np.minimum(x_range[1], x_hi)
+    empty = u0 > u1
+    u0, u1 = np.where(empty, x_range[0], u0), np.where(empty, x_range[0], u1)
+    # Sub-intervals uniform in T = x^(-1/power) between the clipped ends (exact test per piece).
+    T0, T1 = u1 ** (-1.0 / power), np.where(u0 > 0, u0, 1e-300) ** (-1.0 / power)
+    T1 = np.minimum(T1, x_range[0] ** (-1.0 / power)) if x_range[0] > 0 else T1
+    edges = (T0[:, None] + (T1 - T0)[:, None] * np.linspace(0.0, 1.0, PRUNE_PIECES + 1)[None, :]) ** (-power)
+    edges[:, 0], edges[:, -1] = u1, u0
+    f = np.where(used[:, None, :], a[:, None, :] - b[:, None, :] * edges[:, :, None], np.inf)   # (C, S+1, L)
+    fmax, fmin = np.maximum(f[:, 1:], f[:, :-1]), np.minimum(f[:, 1:], f[:, :-1])
+    U = fmax.min(-1, keepdims=True)
+    keep = (fmin <= U + PRUNE_RTOL * (np.abs(U) + 1.0)).any(1) & used
+    keep &= ~empty[:, None]
+    a_out, b_out = _compact(a, b, keep)
+    # Exact envelope test on the survivors: line l is kept iff {x in [u0, u1] : f_l <= f_m for all m}
+    # is not empty (intersection of half-lines, O(L^2) per cell).
+    keep2 = _on_envelope(a_out, b_out, u0, u1) & ~empty[:, None]
+    a_out, b_out = _compact(a_out, b_out, keep2)
+    x_lo = np.where(empty, np.inf, x_lo)
+    x_hi = np.where(empty, -np.inf, x_hi)
+    return a_out, b_out, x_lo, x_hi
+
+
+_JOB: dict | None = None
+
+
+def _work(sl: slice):
+    """Lines of the configurations kk[sl], rr[sl] of the current job (see build_maps)."""
+    J = _JOB
+    k, r = J["kk"][sl], J["rr"][sl]
+    rho = np.broadcast_to(J["rho_fixed"], (len(k), len(J["rho_fixed"]))).copy()
+    rho[:, J["j"]] = J["grid"][r]
+    pose = J["pose"][k]
+    A = aws(J["robot"], rho, pose)
+    mu = _lines(A.halfspaces.normals, A.halfspaces.offsets, A.status, J["c"][k], J["e"][k], J["rws_box"],
+                J["x_mu"], 2)
+    del A
+    T = ats(J["robot"], rho, pose)
+    v = J["v"][k]
+    nu = _lines(T.halfspaces.normals, T.halfspaces.offsets, T.status, np.zeros_like(v), v, J["rts_box"],
+                J["x_nu"], 1)
+    return sl, mu, nu
+
+
+def _compact(a: np.ndarray, b: np.ndarray, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Move kept lines (C, L) to the front; drop columns no cell keeps (padding a=+inf, b=0)."""
+    n_keep = max(int(keep.sum(-1).max(initial=0)), 1)
+    order = np.argsort(~keep, axis=-1, kind="stable")[:, :n_keep]
+    kept = np.take_along_axis(keep, order, -1)
+    return (np.where(kept, np.take_along_axis(a, order, -1), np.inf),
+            np.where(kept, np.take_along_axis(b, order, -1), 0.0))
+
+
+def _on_envelope(a: np.ndarray, b: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
+    """(C, L) bool: line l attains min_m (a_m - b_m x) somewhere on [u0, u1] (padding: False)."""
+    used = np.isfinite(a)
+    af = np.where(used, a, 0.0)
+    da = af[:, :, None] - af[:, None, :]                 # f_l - f_m = da - db x <= 0 wanted
+    db = b[:, :, None] - b[:, None, :]
+    tol = PRUNE_RTOL * (np.abs(af[:, :, None]) + np.abs(af[:, None, :]) + 1.0)
+    other = used[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = (da - tol) / db
+    lo = np.where(other & (db > 0), r, -np.inf).max(-1)
+    hi = np.where(other & (db < 0), r, np.inf).min(-1)
+    never = (other & (db == 0) & (da - tol > 0)).any(-1)
+    return used & ~never & (np.maximum(lo, u0[:, None]) <= np.minimum(hi, u1[:, None]))
+
+
+@dataclass(frozen=True)
+class EfficiencyMaps:
+    """mu and nu over (path point k, rho_2 grid) for every segment time of the task grid.
+
+    Attributes
+    ----------
+    rho_grid : [N] m, active base positions (rho_min + i * rho_step).
+    samples : PathSamples, the path points.
+    mu, nu : MarginLines for the AWS (power 2) and the ATS (power 1).
+    n_computed : [K] int, cells computed per point (cells above are beyond the
+        reach of the base from its start within the time bounds; their margins are -inf).
+    active : int, index of the active base; rho_fixed [p] m the other bases' positions.
+    n_configurations : int, configurations at which the AWS/ATS were computed.
+    """
+
+    rho_grid: np.ndarray
+    samples: PathSamples
+    mu: MarginLines
+    nu: MarginLines
+    n_computed: np.ndarray
+    active: int
+    rho_fixed: np.ndarray
+    n_configurations: int
+
+    @property
+    def rho_step(self) -> float:
+        return float(self.rho_grid[1] - self.rho_grid[0]) if len(self.rho_grid) > 1 else 0.0
+
+    def at(self, times) -> tuple[np.ndarray, np.ndarray]:
+        """mu [K, N] and nu [K, N] for segment times ``times`` (n_seg,) s; -inf where violated."""
+        times = np.asarray(times, float)
+        K = self.samples.n_points
+        mu, nu = np.empty((K, len(self.rho_grid))), np.empty((K, len(self.rho_grid)))
+        for s in range(self.samples.n_segments):
+            k = self.samples.points_of(s)
+            mu[k] = self.mu.evaluate(k, times[s : s + 1])[0]
+            nu[k] = self.nu.evaluate(k, times[s : s + 1])[0]
+        return mu, nu
+
+    def stage_values(self, seg: int, T: np.ndarray) -> np.ndarray:
+        """mu [m, n, N] on segment ``seg`` for times T (m,) s, -inf where mu < 0 or nu < 0."""
+        k = self.samples.points_of(seg)
+        mu = self.mu.evaluate(k, T)
+        nu = self.nu.evaluate(k, T)
+        return np.where(nu >= 0, mu, -np.inf)
+
+
+def reach_bounds(robot: Robot, task: Task, samples: PathSamples) -> np.ndarray:
+    """Upper bound [K] m of rho_2 reachable from rho_min at each point within the time bounds."""
+    j = robot.active_base
+    v = robot.bases[j].rho_dot_max
+    t_before = np.concatenate([[0.0], np.cumsum([s.t_max + task.dwell for s in task.segments])[:-1]])
+    t_max = np.array([s.t_max for s in task.segments])
+    t_k = t_before[samples.segment] + t_max[samples.segment] * samples.tau
+    return robot.bases[j].rho_min + v * t_k
+
+
+def rho_grid_for(robot: Robot, rho_step: float) -> np.ndarray:
+    """Grid [N] m of the active base: rho_min, rho_min + step, ... <= rho_max."""
+    b = robot.bases[robot.active_base]
+    n = int(np.floor((b.rho_max - b.rho_min) / rho_step + 1e-9)) + 1
+    return b.rho_min + rho_step * np.arange(n)
+
+
+def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reachable: bool = True,
+               workers: int = 2, chunk: int = 8192, progress=None) -> EfficiencyMaps:
+    """Compute the efficiency-map lines for a task (see module docstring).
+
+    Parameters
+    ----------
+    robot : Robot with exactly one active base.
+    task : Task; its time grid bounds the times the maps are valid for.
+    rho_step : m, grid step (default ``task.rho_step``).
+    reachable : compute only cells the base can reach from rho_min within the
+        time bounds (results are unchanged: the DP never visits the others).
+    workers : processes (fork; 1 = in this process).
+    chunk : configurations per batch (memory: ~chunk * 156 * 3 * 8 bytes per worker).
+    progress : optional callable(n_done) called after each batch.
+    """
+    if robot.active_base is None:
+        raise ValueError(f"robot {robot.name!r} has no active base: there is no kinematic redundancy to plan")
+    samples = path_samples(task, robot.gravity)
+    grid = rho_grid_for(robot, rho_step or task.rho_step)
+    K, N = samples.n_points, len(grid)
+    if reachable:
+        n_comp = np.searchsorted(grid, reach_bounds(robot, task, samples) + 1e-9, side="right")
+        n_comp = np.clip(n_comp + 1, 1, N)                     # one cell of slack for rounding
+    else:
+        n_comp = np.full(K, N)
+    kk = np.repeat(np.arange(K), n_comp)
+    rr = np.concatenate([np.arange(n) for n in n_comp])
+    j = robot.active_base
+    rho_fixed = robot.default_rho()
+    c, e = samples.wrench_affine()
+    v = samples.twist_affine()
+    tgrid = np.concatenate([task.time_grid(s) for s in range(len(task.segments))])
+    x_mu = (float(tgrid.max()) ** -2, float(tgrid.min()) ** -2)
+    x_nu = (float(tgrid.max()) ** -1, float(tgrid.min()) ** -1)
+    rws_box, rts_box = np.array(task.rws_box), np.array(task.rts_box)
+
+    job = dict(robot=robot, kk=kk, rr=rr, grid=grid, rho_fixed=rho_fixed, j=j, pose=samples.pose, c=c, e=e,
+               v=v, rws_box=rws_box, rts_box=rts_box, x_mu=x_mu, x_nu=x_nu)
+    slices = [slice(i, min(i + chunk, len(kk))) for i in range(0, len(kk), chunk)]
+    results = []
+    global _JOB
+    _JOB = job
+    try:
+        if workers > 1 and len(slices) > 1:
+            # fork: the children inherit _JOB, nothing large is pickled on the way in.
+            with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as ex:
+                for res in ex.map(_work, slices):
+                    results.append(res)
+                    if progress is not None:
+                        progress(res[0].stop - res[0].start)
+        else:
+            for sl in slices:
+                results.append(_work(sl))
+                if progress is not None:
+                    progress(sl.stop - sl.start)
+    finally:
+        _JOB = None
+
+    def assemble(idx: int, power: int, x_range) -> MarginLines:
+        L = max(res[idx][0].shape[1] for res in results)
+        a = np.full((K, N, L), np.inf)
+        b = np.zeros((K, N, L))
+        lo = np.full((K, N), np.inf)
+        hi = np.full((K, N), -np.inf)
+        for sl, *parts in results:
+            pa, pb, plo, phi = parts[idx - 1]
+            a[kk[sl], rr[sl], : pa.shape[1]] = pa
+            b[kk[sl], rr[sl], : pb.shape[1]] = pb
+            lo[kk[sl], rr[sl]] = plo
+            hi[kk[sl], rr[sl]] = phi
+        n_lines = np.isfinite(a).sum(-1).max(-1)
+        return MarginLines(a, b, lo, hi, power, x_range, n_lines)
+
+    return EfficiencyMaps(rho_grid=grid, samples=samples, mu=assemble(1, 2, x_mu), nu=assemble(2, 1, x_nu),
+                          n_computed=n_comp, active=j, rho_fixed=rho_fixed, n_configurations=len(kk))

@@ -1,0 +1,108 @@
+"""Feasible and unfeasible time sets over (t1, t2) and the transition curve (paper Fig. 4).
+
+For a two-segment task: one forward pass over segment 1 for every t1 of the grid
+(all t1 at once, one row each) gives V1[t1, r], the best weighted margin sum up to
+the pick point ending at rho_2 = r; one backward pass over segment 2 for every t2
+gives U2[t2, r], the best sum from the pick point starting at r. With the dwell
+window at the pick point, f2(t1, t2) = max_r V1[t1, r] + windowmax(U2[t2], w_dwell)[r].
+
+Monotonicity (what physics guarantees, tested in tests/test_planner_timesets.py):
+the required twist is v_k / T, and nu is concave in 1/T with nu(0) >= 0 wherever the
+ATS holds the origin, so twist feasibility at T implies it at every T' > T; the
+required wrench is c_k + e_k / T^2 and mu is concave in 1/T^2, so wrench feasibility
+at T implies it at T' > T wherever the static wrench is feasible (mu at rest >= 0);
+the base may move farther in a longer segment (the window only widens). Hence, when
+every dynamically feasible cell is also statically feasible, the feasible time set
+is an up-set: (t1, t2) feasible => (t1', t2') feasible for t1' >= t1, t2' >= t2,
+and the transition curve t2_min(t1) does not increase. f2 itself need not be monotone
+(an acceleration can help the cables), so it is not asserted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dp import stage_weights, window_cells, window_max
+from .maps import EfficiencyMaps
+from .task import Task
+
+@dataclass(frozen=True)
+class TimeSets:
+    """f2 over the (t1, t2) grid.
+
+    t1 [n1] s, t2 [n2] s; f2 [n1, n2] (-inf where no scheme exists);
+    feasible [n1, n2] bool; transition [n1] s: the smallest feasible t2 for each t1 (nan if none).
+    """
+
+    t1: np.ndarray
+    t2: np.ndarray
+    f2: np.ndarray
+    feasible: np.ndarray
+    transition: np.ndarray
+
+    @property
+    def any_feasible(self) -> bool:
+        return bool(self.feasible.any())
+
+    @property
+    def t1_min(self) -> float:
+        """Smallest t1 (s) with a feasible t2 (nan if none): one end of the transition curve."""
+        rows = np.flatnonzero(self.feasible.any(1))
+        return float(self.t1[rows[0]]) if rows.size else float("nan")
+
+    @property
+    def t2_min(self) -> float:
+        """Smallest t2 (s) with a feasible t1 (nan if none): the other end."""
+        cols = np.flatnonzero(self.feasible.any(0))
+        return float(self.t2[cols[0]]) if cols.size else float("nan")
+
+
+def segment_values(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, forward: bool,
+                   start: bool = False) -> np.ndarray:
+    """[len(T), N] value at the segment's last (forward) or first (backward) point for each time.
+
+    Forward with ``start``: the pass begins at rho_min only (Eq. 41); otherwise anywhere.
+    Stage values are evaluated one point at a time (memory: len(T) * N per point).
+    """
+    N = len(maps.rho_grid)
+    k_all = maps.samples.points_of(seg)
+    weight = stage_weights(maps)
+    dtau = maps.samples.dtau
+    T = np.asarray(T, float)
+
+    def stage(k: int) -> np.ndarray:
+        mu = maps.mu.evaluate(np.array([k]), T)[:, 0]
+        nu = maps.nu.evaluate(np.array([k]), T)[:, 0]
+        return np.where(nu >= 0, weight[k] * mu, -np.inf)
+
+    order = k_all if forward else k_all[::-1]
+    V = stage(order[0])
+    if forward and start:
+        V[:, 1:] = -np.inf                           # undeployed start: rho_2 = rho_min (Eq. 41)
+    for prev, k in zip(order[:-1], order[1:]):
+        step = k if forward else prev                # the window belongs to the later point
+        V = stage(k) + window_max(V, window_cells(v * T * dtau[step], maps.rho_step))
+    return V
+
+
+def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarray | None = None,
+              t2: np.ndarray | None = None) -> TimeSets:
+    """f2 of the best scheme for every (t1, t2) of the task's grid (two-segment tasks)."""
+    if maps.samples.n_segments != 2:
+        raise ValueError(f"time sets need a two-segment task (t1, t2); task {task.name!r} has "
+                         f"{maps.samples.n_segments} segments: solve it per time tuple with planners.dp.solve")
+    t1 = task.time_grid(0) if t1 is None else np.asarray(t1, float)
+    t2 = task.time_grid(1) if t2 is None else np.asarray(t2, float)
+    V1 = segment_values(maps, 0, t1, rho_dot_max, forward=True, start=True)
+    U2 = segment_values(maps, 1, t2, rho_dot_max, forward=False)
+    wd = int(window_cells(rho_dot_max * task.dwell, maps.rho_step))
+    if wd:
+        U2 = window_max(U2, np.full(len(t2), wd))
+    f2 = np.empty((len(t1), len(t2)))
+    for i in range(len(t1)):                           # (n2, N) per t1: memory stays small
+        f2[i] = (V1[i][None, :] + U2).max(-1)
+    feasible = np.isfinite(f2)
+    transition = np.array([t2[np.argmax(row)] if row.any() else np.nan for row in feasible])
+    return TimeSets(t1=t1, t2=t2, f2=f2, feasible=feasible, transition=transition)
