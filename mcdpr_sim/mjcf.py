@@ -90,25 +90,40 @@ def _sig(x):
 class PhysicsOptions:
     """Solver and contact options, chosen for accurate *static* contact forces.
 
-    Measured with ``tests/test_mjcf.py`` on the validation robots (see README of
-    each model for the numbers):
-
     - dt = 1 ms, ``implicitfast`` (the drive's damping is integrated implicitly,
-      stable at kp of a 10 Hz servo), Newton solver, tolerance 1e-12 and enough
-      iterations that the contact forces converge to machine precision each step.
+      stable at the kp of a 10 Hz servo), Newton solver, tolerance 1e-12 so that
+      the contact forces converge each step.
     - Feet are spheres (one contact each; boxes give 4 corner contacts and move the
       centre of pressure) of radius ``foot_radius``, frictionless (``condim = 1``):
-      the bases ride on wheels, their horizontal reaction is the drive or the brake
+      the bases ride on wheels, their horizontal reaction is the drive or brake
       force, applied at ground level through the hinge, so the normal forces are
-      statically determinate and match the analytic ones. ``cone = elliptic`` and
-      ``impratio`` only matter if a frictional contact is added (kept at the
-      values that made a frictional box tip within 0.3 % in our checks).
+      statically determinate and a driven base is not held back by foot friction.
+      ``cone = elliptic`` and ``impratio = 100`` only act if a frictional contact
+      is configured (``foot_condim = 3``).
     - ``foot_solref`` time constant 4 dt (>= 2 dt keeps the soft contact stable)
-      with critical damping; ``solimp`` d close to 1 makes the steady-state
-      penetration (1 - d)/d times smaller, so a loaded base sinks only microns and
-      the cable geometry stays the analytic one.
+      with critical damping; ``solimp`` d = 0.99 (MuJoCo default 0.9) makes the
+      steady-state violation of a soft constraint, (1 - d)/d a0/k, 11x smaller: a
+      loaded base sinks about a micron and keeps the analytic geometry. The brakes
+      use the same values.
     - Feet have ``priority = 1``: the contact takes all its parameters from the foot,
       whatever the floor geom says.
+
+    Measured by ``scenarios/mjcf_contact_options.py`` (mujoco 4.0.1; foot normal
+    force error vs analytic ground reactions with the platform held by analytic
+    tensions, % of base weight; tipping onset error, % of the weight moment):
+
+    ==========================================================  ========  =============
+    option set                                                  force     onset
+    ==========================================================  ========  =============
+    chosen (frictionless spheres, solref 4 ms, solimp 0.99)     3.9e-4 %  -0.006 %
+    same, solimp MuJoCo default (0.9, 0.95)                     0.19 %    -0.17 %
+    friction 0.8, elliptic, impratio 100                        2.4e-4 %  +-0.001 %
+    friction 0.8, pyramidal, impratio 1, solref 20 ms, solimp   0.055 %   -0.31 %
+    default (MuJoCo defaults)
+    ==========================================================  ========  =============
+
+    The frictional elliptic set is as accurate; the frictionless one is kept because
+    it models wheels (traction from the drive only) and leaves nothing indeterminate.
     """
 
     timestep: float = 1e-3

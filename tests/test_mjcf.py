@@ -415,3 +415,13 @@ def test_bad_shapes_and_bounds_are_refused():
     with pytest.raises(mjcf.ModelBuildError, match=r"^pose: "):
         mjcf.build_spec(robot, pose=np.array([0.5, np.nan, 0.0]))
     assert issubclass(mjcf.ModelBuildError, ValueError)
+
+
+def test_contact_options_scenario_runs(capsys):
+    """Smoke run of the measurement script quoted in PhysicsOptions (about 3 s)."""
+    import runpy
+    from pathlib import Path
+    runpy.run_path(str(Path(__file__).resolve().parent.parent / "scenarios" / "mjcf_contact_options.py"),
+                   run_name="__main__")
+    out = capsys.readouterr().out
+    assert out.count("tipping onset error") == 4 and "nan" not in out
