@@ -30,13 +30,21 @@ Model layout (names from the helpers below, frames in ``frames.py``)
   stiff hold). Engaged from the start on passive bases; on the active base it is a
   parking brake, released at the start (``set_brake`` engages it and moves its hold
   point).
-- a keyframe ``initial`` (qpos and ctrl of the initial configuration) and, in the
-  scene part, cameras ``overview`` (fixed, frames the whole robot over its rho
-  range) and ``platform_track`` (follows the platform).
+- a keyframe ``initial`` (qpos and ctrl of the initial configuration), a camera
+  ``platform_track`` on the platform (follows its position) and, in the scene
+  part, a camera ``overview`` (fixed, frames the whole robot over its rho range).
 
 Joint ``ref`` values make every slide's qpos the world coordinate (rho_j, x, y) and
-every hinge's qpos the paper CCW angle; ``mj_resetData`` gives the initial
-configuration except a non-zero initial phi, which the keyframe carries.
+every hinge's qpos the paper CCW angle; ``mj_resetData`` gives the initial qpos
+except a non-zero initial phi, but leaves the drive's ctrl at 0 (clamped to
+rho_min): reset with the keyframe (``make_data``).
+
+Public API: ``build_spec``, ``build_model``, ``make_data``, ``model_index`` and the
+name helpers, the MjData readers (``tendon_lengths``, ``wrench_matrix``,
+``cable_tensions``, ``platform_pose``, ``base_positions``, ``base_tilt``,
+``foot_normal_forces``, ``base_normal_forces``, ``foot_clearance``,
+``tipping_moments``), ``set_brake``, ``set_configuration``, ``validate_configuration``,
+``write_model_files`` and ``main`` (``python -m mcdpr_sim.mjcf`` regenerates models/).
 
 Contact and solver options (``PhysicsOptions``): see its docstring for the
 measured reasons.

@@ -341,7 +341,6 @@ def test_base_lifts_beyond_analytic_tipping_limit_not_below(name, offset, tippin
     a = robot.arrays
     tau_star = tau0 + lam_star * k
     assert np.all(tau_star >= a.tau_min) and np.all(tau_star <= a.tau_max), "tipping must bind within limits"
-    foot = idx_foot = None
     m = mjcf.build_model(robot, rho, pose)
     d = mjcf.make_data(m)
     idx = mjcf.model_index(m, robot)
@@ -360,8 +359,8 @@ def test_base_lifts_beyond_analytic_tipping_limit_not_below(name, offset, tippin
     err = (0.5 * (lo + hi) - lam_star) / dlam         # fraction of the weight moment
     tb = a.cable_base == j
     err_tension = (0.5 * (lo + hi) - lam_star) * np.linalg.norm(k[tb]) / np.linalg.norm(tau_star[tb])
-    record_property("onset_error_weight_moment", err)
-    record_property("onset_error_tension", err_tension)
+    record_property("onset_error_weight_moment", float(err))
+    record_property("onset_error_tension", float(err_tension))
     print(f"\n{name} base {robot.bases[j].name}: onset error {100 * err:+.4f} % of the weight moment, "
           f"{100 * err_tension:+.4f} % of the base's cable tensions")
     assert abs(err) < TOL.onset
