@@ -33,10 +33,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
+from . import _kernels
 from .geometry import cable_geometry, wrench_matrix_from
 from .polytope import HalfSpaces, as_vertex_sets, eliminate_scalar, enumerate_vertices, facet_mask, is_flat
 from .robot import Robot
@@ -57,39 +58,60 @@ SINGULAR_TOL = 1e-9
 
 @dataclass(frozen=True)
 class TensionSet:
-    """Tension constraints C tau <= d at a batch of configurations.
+    """Tension constraints at a batch of configurations (q cables, p bases).
 
-    C (..., m, q) with unit rows, d (..., m) in N; rows: q upper limits, q lower
-    limits, then (with tipping) 2 per base (left, right contact; statics.py).
-    Also W (..., 3, q) and the cable-degeneracy flag (...).
+    W (..., 3, q); tau_min, tau_max (..., q) N; base equilibrium G tau <= h with
+    unit rows G (..., 2p, q) and h (..., 2p) N m / m (no rows without tipping);
+    degenerate_cable (...). ``C``, ``d`` stack them all as C tau <= d: q upper
+    limits, q lower limits, then the tipping rows (left, right contact per base).
     """
 
-    C: np.ndarray
-    d: np.ndarray
     W: np.ndarray
+    tau_min: np.ndarray
+    tau_max: np.ndarray
+    G: np.ndarray
+    h: np.ndarray
     degenerate_cable: np.ndarray
-    n_box_rows: int
+
+    @property
+    def n_box_rows(self) -> int:
+        return 2 * self.W.shape[-1]
+
+    @cached_property
+    def C(self) -> np.ndarray:
+        q = self.W.shape[-1]
+        eye = np.broadcast_to(np.eye(q), self.G.shape[:-2] + (q, q))
+        return np.concatenate([eye, -eye, self.G], -2)
+
+    @cached_property
+    def d(self) -> np.ndarray:
+        return np.concatenate([self.tau_max, -self.tau_min, self.h], -1)
+
+    def subset(self, sel: np.ndarray) -> "TensionSet":
+        """The configurations at flat batch indices ``sel`` (a 1-D batch)."""
+        nb, size = self.degenerate_cable.ndim, self.degenerate_cable.size
+        f = lambda x: x.reshape((size,) + x.shape[nb:])[sel]  # noqa: E731
+        return TensionSet(*(f(x) for x in (self.W, self.tau_min, self.tau_max, self.G, self.h,
+                                          self.degenerate_cable)))
 
 
 def tension_set(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool = True) -> TensionSet:
-    """Build C tau <= d (tension limits, and base equilibrium when ``tipping``)."""
+    """Tension limits and, when ``tipping``, base equilibrium at configurations (rho, pose)."""
     a = robot.arrays
     q = robot.n_cables
     geo = cable_geometry(robot, rho, pose)
     batch = geo.length.shape[:-1]
-    W = wrench_matrix_from(geo)
-    eye = np.eye(q)
-    C = [np.broadcast_to(eye, batch + (q, q)), np.broadcast_to(-eye, batch + (q, q))]
-    d = [np.broadcast_to(a.tau_max, batch + (q,)), np.broadcast_to(-a.tau_min, batch + (q,))]
     if tipping:
         ths = tipping_halfspaces_from(robot, rho, geo)
         # Unit rows; a row whose arms all vanish keeps its bare sign test 0 <= h.
-        n = np.linalg.norm(ths.G, axis=-1)
-        s = np.where(n > 0, n, 1.0)
-        C.append(ths.G / s[..., None])
-        d.append(ths.h / s)
-    return TensionSet(C=np.concatenate(C, -2), d=np.concatenate(d, -1), W=W,
-                      degenerate_cable=geo.degenerate.any(-1), n_box_rows=2 * q)
+        n = np.sqrt((ths.G * ths.G).sum(-1))
+        s = 1.0 / np.where(n > 0, n, 1.0)
+        G, h = ths.G * s[..., None], ths.h * s
+    else:
+        G, h = np.zeros(batch + (0, q)), np.zeros(batch + (0,))
+    return TensionSet(W=wrench_matrix_from(geo), tau_min=np.broadcast_to(a.tau_min, batch + (q,)),
+                      tau_max=np.broadcast_to(a.tau_max, batch + (q,)), G=G, h=h,
+                      degenerate_cable=geo.degenerate.any(-1))
 
 
 def _det3(M: np.ndarray) -> np.ndarray:
@@ -153,7 +175,7 @@ class AWS:
 
 def _scale(ts: TensionSet) -> np.ndarray:
     """Wrench scale (...) for tolerances: largest tension bound times |W|."""
-    tau = np.abs(ts.d[..., : ts.n_box_rows]).max(-1)
+    tau = np.maximum(np.abs(ts.tau_max).max(-1), np.abs(ts.tau_min).max(-1))
     return np.maximum(tau, 1.0) * np.maximum(np.abs(ts.W).max((-1, -2)), 1e-12)
 
 
@@ -165,28 +187,79 @@ def _fm_pairs(q: int, n_tip: int) -> np.ndarray:
                      if i != j and not (i < q and j == q + n_tip + i)], dtype=int)
 
 
-def _fast(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool) -> tuple[TensionSet, AWS]:
+@dataclass(frozen=True)
+class _Lifted:
+    """The tension set as rows A w + b lam <= d in (wrench, kernel coordinate).
+
+    Row order [box rows with b >= 0 (q), tipping rows, box rows with b <= 0 (q)],
+    so ``pairs`` lists only the row pairs that can have opposite signs in b.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    d: np.ndarray
+    pairs: np.ndarray
+    status: np.ndarray
+    n_tip: int
+
+    def halfspaces(self) -> HalfSpaces:
+        return eliminate_scalar(self.A, self.b, self.d, self.pairs)
+
+    def subset(self, sel: np.ndarray) -> "_Lifted":
+        nb, size = self.status.ndim, self.status.size
+        f = lambda x: x.reshape((size,) + x.shape[nb:])[sel]  # noqa: E731
+        return _Lifted(f(self.A), f(self.b), f(self.d), self.pairs, f(self.status), self.n_tip)
+
+
+def _lift(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool) -> tuple[TensionSet, _Lifted]:
     q = robot.n_cables
     if q != 4:
         raise ValueError(f"the fast AWS method needs 4 cables (one degree of redundancy), the robot has "
                          f"{q}; use mcdpr_sim.projection.aws_generic_one")
     ts = tension_set(robot, rho, pose, tipping)
     k, singular = kernel_vector(ts.W)
-    Wp = np.swapaxes(_pinv_full_row_rank(ts.W, singular), -1, -2)          # (..., 3, q) rows of W^+ as columns
-    WpT = np.swapaxes(Wp, -1, -2)                                           # (..., q, 3)
-    # Box rows of each cable: the one with b = +|k_i| first, its twin (b = -|k_i|) last,
-    # so only pairs that can have opposite signs are formed (see _fm_pairs).
+    Wp = _pinv_full_row_rank(ts.W, singular)                             # (..., q, 3)
+    # tau = W^+ w + lam k: a row c tau <= e becomes (c W^+) w + (c k) lam <= e. The box
+    # row of cable i with c k = +|k_i| goes first, its twin (-|k_i|) last.
     s = np.where(k >= 0, 1.0, -1.0)
-    tmax, tmin = ts.d[..., :q], -ts.d[..., q: 2 * q]
-    tip_C = ts.C[..., 2 * q:, :]
-    A = np.concatenate([s[..., None] * WpT, tip_C @ WpT, -s[..., None] * WpT], -2)
-    b = np.concatenate([np.abs(k), np.einsum("...mq,...q->...m", tip_C, k), -np.abs(k)], -1)
-    d = np.concatenate([np.where(s > 0, tmax, -tmin), ts.d[..., 2 * q:], np.where(s > 0, -tmin, tmax)], -1)
-    hs = eliminate_scalar(A, b, d, _fm_pairs(q, tip_C.shape[-2]))
+    sW = s[..., None] * Wp
+    A = np.concatenate([sW, ts.G @ Wp, -sW], -2)
+    b = np.concatenate([np.abs(k), np.einsum("...mq,...q->...m", ts.G, k), -np.abs(k)], -1)
+    d = np.concatenate([np.where(s > 0, ts.tau_max, -ts.tau_min), ts.h,
+                        np.where(s > 0, -ts.tau_min, ts.tau_max)], -1)
     status = np.full(ts.degenerate_cable.shape, Status.OK, dtype=np.int8)
-    status[hs.infeasible] = Status.EMPTY
     status[singular] = Status.SINGULAR
     status[ts.degenerate_cable] = Status.DEGENERATE_CABLE
+    return ts, _Lifted(A, b, d, _fm_pairs(q, ts.G.shape[-2]), status, ts.G.shape[-2])
+
+
+@lru_cache(maxsize=None)
+def _pair_block_mask(q: int, n_tip: int) -> np.ndarray:
+    """(q + n_tip, q + n_tip) bool: entry (a, c) is the pair (row a, row q + c) of _fm_pairs."""
+    mask = np.zeros((q + n_tip, q + n_tip), bool)
+    for i, j in _fm_pairs(q, n_tip):
+        mask[i, j - q] = True
+    return mask
+
+
+def _pair_margin(lift: _Lifted, rws: np.ndarray) -> np.ndarray:
+    """Margin (...) of RWS vertices (..., V, 3) over all Fourier-Motzkin half-spaces,
+    computed by a compiled loop without forming them (the benchmark's hot path)."""
+    batch = lift.status.shape
+    m = lift.A.shape[-2]
+    q = (m - lift.n_tip) // 2
+    flat = lambda x: np.ascontiguousarray(x.reshape((lift.status.size,) + x.shape[len(batch):]))  # noqa: E731
+    pts = np.broadcast_to(rws, batch + rws.shape[-2:])
+    mu = _kernels.fm_margin(flat(lift.A), flat(lift.b), flat(lift.d), flat(pts),
+                            _pair_block_mask(q, lift.n_tip), q)
+    return mu.reshape(batch)
+
+
+def _fast(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool) -> tuple[TensionSet, AWS]:
+    ts, lift = _lift(robot, rho, pose, tipping)
+    hs = lift.halfspaces()
+    status = lift.status.copy()
+    status[hs.infeasible & (status == Status.OK)] = Status.EMPTY
     return ts, AWS(hs, status)
 
 
@@ -197,7 +270,7 @@ def aws(robot: Robot, rho: np.ndarray, pose: np.ndarray, *, tipping: bool = True
     """
     ts, res = _fast(robot, rho, pose, tipping)
     if exact:
-        res = _exact(robot, ts, res, np.ones(res.status.shape, bool))
+        res = _exact(robot, ts, res)
     return res
 
 
@@ -228,56 +301,47 @@ def _tension_vertices(robot: Robot, ts: TensionSet) -> tuple[np.ndarray, np.ndar
     return verts, mask
 
 
-def _flatten(x: np.ndarray, batch: tuple, sel: np.ndarray) -> np.ndarray:
-    return x.reshape((-1,) + x.shape[len(batch):])[sel]
-
-
-def _polytope_vertices(robot: Robot, ts: TensionSet, batch: tuple, sel: np.ndarray):
-    """For the flat batch indices ``sel``: AWS vertex candidates (B, V, 3), mask, status, tol."""
-    sub = TensionSet(*(_flatten(x, batch, sel) for x in (ts.C, ts.d, ts.W, ts.degenerate_cable)),
-                     n_box_rows=ts.n_box_rows)
-    tv, tmask = _tension_vertices(robot, sub)
-    wv = np.einsum("bij,bvj->bvi", sub.W, tv)
-    tol = 1e-9 * _scale(sub)
-    st = np.full(sel.shape, Status.OK, dtype=np.int8)
+def _polytope_vertices(robot: Robot, ts: TensionSet):
+    """AWS vertex candidates (B, V, 3), mask (B, V), status (B,) and tolerance (B,) of a 1-D batch."""
+    tv, tmask = _tension_vertices(robot, ts)
+    wv = np.einsum("bij,bvj->bvi", ts.W, tv)
+    tol = 1e-9 * _scale(ts)
+    st = np.full(tol.shape, Status.OK, dtype=np.int8)
     st[is_flat(wv, tmask, tol)] = Status.FLAT
     st[~tmask.any(-1)] = Status.EMPTY
     return wv, tmask, st, tol
 
 
-def _exact(robot: Robot, ts: TensionSet, res: AWS, which: np.ndarray) -> AWS:
-    """Prune res to facets where ``which`` (...) holds and status is OK; set EMPTY/FLAT."""
+def _exact(robot: Robot, ts: TensionSet, res: AWS) -> AWS:
+    """Prune res to facets where its status is OK; set EMPTY / FLAT there."""
     batch = res.status.shape
-    sel = np.flatnonzero(which & (res.status == Status.OK))
+    flat_status = res.status.reshape(-1)
+    sel = np.flatnonzero(flat_status == Status.OK)
     if sel.size == 0:
         return res
-    wv, vmask, st, tol = _polytope_vertices(robot, ts, batch, sel)
-    hs = HalfSpaces(*(_flatten(x, batch, sel) for x in (res.halfspaces.normals, res.halfspaces.offsets,
-                                                         res.halfspaces.infeasible)))
+    wv, vmask, st, tol = _polytope_vertices(robot, ts.subset(sel))
+    L = res.halfspaces.offsets.shape[-1]
+    normals = res.halfspaces.normals.reshape(-1, L, 3).copy()
+    offsets = res.halfspaces.offsets.reshape(-1, L).copy()
+    hs = HalfSpaces(normals[sel], offsets[sel], np.zeros(sel.size, bool))
     facets = facet_mask(hs, wv, vmask, tol)
-    normals = res.halfspaces.normals.reshape((-1,) + res.halfspaces.normals.shape[len(batch):]).copy()
-    offsets = res.halfspaces.offsets.reshape(-1, res.halfspaces.offsets.shape[-1]).copy()
-    status = res.status.reshape(-1).copy()
     normals[sel] = np.where(facets[..., None], hs.normals, 0.0)
     offsets[sel] = np.where(facets, hs.offsets, np.inf)
+    status = flat_status.copy()
     status[sel] = st
-    return AWS(HalfSpaces(normals.reshape(res.halfspaces.normals.shape),
-                          offsets.reshape(res.halfspaces.offsets.shape), res.halfspaces.infeasible),
-               status.reshape(batch))
+    return AWS(HalfSpaces(normals.reshape(res.halfspaces.normals.shape), offsets.reshape(res.halfspaces.offsets.shape),
+                          res.halfspaces.infeasible), status.reshape(batch))
 
 
-def _exact_margin(robot: Robot, ts: TensionSet, res: AWS, rws: np.ndarray, which: np.ndarray):
-    """Exact mu and status at the configurations ``which`` (...): the most violated
-    half-space that is a facet, found by testing candidates in order of distance."""
-    batch = res.status.shape
-    sel = np.flatnonzero(which)
-    wv, vmask, st, tol = _polytope_vertices(robot, ts, batch, sel)
-    N = _flatten(res.halfspaces.normals, batch, sel)
-    o = _flatten(res.halfspaces.offsets, batch, sel)
-    pts = np.broadcast_to(rws, batch + rws.shape[-2:]).reshape((-1,) + rws.shape[-2:])[sel]
-    dist = (o[:, :, None] - N @ np.swapaxes(pts, -1, -2)).min(-1)                  # (B, L)
+def _exact_margin(robot: Robot, ts: TensionSet, lift: _Lifted, rws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact mu (B,) and status (B,) on a 1-D batch: the most violated half-space
+    that is a facet, found by testing candidates in order of distance."""
+    wv, vmask, st, tol = _polytope_vertices(robot, ts)
+    hs = lift.halfspaces()
+    N, o = hs.normals, hs.offsets
+    dist = (o[:, :, None] - N @ np.swapaxes(rws, -1, -2)).min(-1)                  # (B, L)
     order = np.argsort(dist, axis=-1)
-    mu = np.full(sel.shape, np.inf)
+    mu = np.full(st.shape, np.inf)
     todo = np.flatnonzero(st == Status.OK)
     for r in range(order.shape[1]):
         if todo.size == 0:
@@ -288,7 +352,7 @@ def _exact_margin(robot: Robot, ts: TensionSet, res: AWS, rws: np.ndarray, which
         mu[todo[hit]] = dist[todo[hit], l[hit]]
         todo = todo[~hit]
     mu[st != Status.OK] = -np.inf
-    return sel, mu, st
+    return mu, st
 
 
 @dataclass(frozen=True)
@@ -303,17 +367,20 @@ def capacity_margin(robot: Robot, rho: np.ndarray, pose: np.ndarray, rws_vertice
                     *, tipping: bool = True) -> Margin:
     """Exact capacity margin mu of RWS vertices (..., V, 3) or one wrench (..., 3) (Eq. 23).
 
-    Inside the AWS the fast half-spaces give mu directly; elsewhere the exact
-    facet pass runs on those configurations only.
+    Inside the AWS the Fourier-Motzkin half-spaces give mu directly; the exact
+    facet pass runs only on configurations whose margin is not positive.
     """
-    ts, res = _fast(robot, rho, pose, tipping)
-    status = res.status
-    rws = as_vertex_sets(rws_vertices, status.ndim)
-    mu = res.margin(rws)
+    ts, lift = _lift(robot, rho, pose, tipping)
+    batch = lift.status.shape
+    rws = as_vertex_sets(rws_vertices, len(batch))
+    mu = np.where(lift.status == Status.OK, _pair_margin(lift, rws), -np.inf)
+    status = lift.status
     outside = (status == Status.OK) & (mu <= 1e-9 * _scale(ts))
     if outside.any():
-        sel, mu_ex, st_ex = _exact_margin(robot, ts, res, rws, outside)
+        sel = np.flatnonzero(outside)
+        pts = np.broadcast_to(rws, batch + rws.shape[-2:]).reshape((-1,) + rws.shape[-2:])[sel]
+        mu_ex, st_ex = _exact_margin(robot, ts.subset(sel), lift.subset(sel), pts)
         mu, status = mu.reshape(-1).copy(), status.reshape(-1).copy()
         mu[sel], status[sel] = mu_ex, st_ex
-        mu, status = mu.reshape(res.status.shape), status.reshape(res.status.shape)
+        mu, status = mu.reshape(batch), status.reshape(batch)
     return Margin(mu=mu, status=status)

@@ -16,6 +16,9 @@ import numpy as np
 
 #: Relative tolerance for "this coefficient is zero" after row normalisation.
 ZERO_TOL = 1e-12
+#: A Fourier-Motzkin combination whose normal is this small relative to its parts'
+#: (rows opposite to 1e-9 rad) is a slab of zero width: kept as the test 0 <= offset.
+DEGENERATE_NORMAL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -93,18 +96,26 @@ def eliminate_scalar(A: np.ndarray, b: np.ndarray, d: np.ndarray, pairs: np.ndar
     zero = np.abs(b) <= ZERO_TOL
     bi, bj = b[..., i], b[..., j]
     valid = (bi > ZERO_TOL) & (bj < -ZERO_TOL)
-    alpha, beta = -bj, bi                      # both > 0 on valid pairs
-    N = alpha[..., None] * A[..., i, :] + beta[..., None] * A[..., j, :]
-    o = alpha * d[..., i] + beta * d[..., j]
+    # (-b_j) row_i + b_i row_j, both weights > 0 on valid pairs. In-place: this is the hot path.
+    Ai, Aj = A[..., i, :] * (-bj)[..., None], A[..., j, :] * bi[..., None]
+    scale = np.sqrt(np.einsum("...k,...k->...", Ai, Ai) + np.einsum("...k,...k->...", Aj, Aj))
+    N = Ai + Aj
+    o = d[..., i] * (-bj) + d[..., j] * bi
     if zero.any():   # rows free of lam pass through; rare, so their slots exist only when needed
         N = np.concatenate([A, N], axis=-2)
         o = np.concatenate([d, o], axis=-1)
         valid = np.concatenate([zero, valid], axis=-1)
-    N, o, degenerate = normalise_rows(N, o)
-    # A vanishing normal is the statement 0 <= o: drop it, or flag the set empty.
-    infeasible = (valid & degenerate & (o < -1e-9)).any(axis=-1)
+        scale = np.concatenate([np.ones_like(d), scale], axis=-1)
+    norm = np.sqrt(np.einsum("...k,...k->...", N, N))
+    degenerate = norm <= DEGENERATE_NORMAL * scale
     keep = valid & ~degenerate
-    return HalfSpaces(np.where(keep[..., None], N, 0.0), np.where(keep, o, np.inf), infeasible)
+    # A vanishing normal is the statement 0 <= o: drop it, or flag the set empty.
+    infeasible = (valid & degenerate & (o < -ZERO_TOL)).any(axis=-1)
+    inv = np.divide(1.0, norm, out=np.zeros_like(norm), where=keep)    # 0 on dropped slots
+    N *= inv[..., None]
+    o *= inv
+    o[~keep] = np.inf
+    return HalfSpaces(N, o, infeasible)
 
 
 @lru_cache(maxsize=None)

@@ -57,13 +57,14 @@ def test_fast_and_generic_agree_on_facets_and_margin(name):
     inside = (fast.mu > 0).mean()
     assert 0.2 < inside < 0.8, f"sample should mix inside and outside points, got {inside:.2f} inside"
     exact = aws(robot, rho, pose, exact=True)
+    box_only = aws(robot, rho, pose, tipping=False, exact=True)
     n_tipping_facets = 0
     for i in range(n):
         g = aws_generic_one(robot, rho[i], pose[i])
         f = _facets(exact.halfspaces.normals[i], exact.halfspaces.offsets[i])
         assert _same_facet_sets(f, (g.halfspaces.normals, g.halfspaces.offsets)), f"config {i}"
-        n_tipping_facets += len(f[0]) != len(_facets(*(lambda a: (a.halfspaces.normals[0], a.halfspaces.offsets[0]))(
-            aws(robot, rho[i:i + 1], pose[i:i + 1], tipping=False, exact=True)))[0])
+        n_tipping_facets += not _same_facet_sets(f, _facets(box_only.halfspaces.normals[i],
+                                                             box_only.halfspaces.offsets[i]))
     if name != "default":
         assert n_tipping_facets > n // 4, "tipping should change the AWS of light-base robots"
 
