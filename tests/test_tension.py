@@ -1,0 +1,262 @@
+"""Tension distribution: closed form (q = 4) vs QP (cvxpy + Clarabel), properties of
+the optimum, the infeasible fallback, the classic (no tipping) mode, bad input."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mcdpr_sim.aws import capacity_margin
+from mcdpr_sim.robot import default_robot
+from mcdpr_sim.statics import tipping_moments
+from mcdpr_sim.tension import (FEAS_TOL, Mode, Status, distribute, solve_closed_form, solve_qp,
+                               tension_problem)
+from support import sample_configs, sample_wrenches, variant
+
+# Closed form vs QP: the issue asks for 1e-6 N. The closed form is exact to round-off
+# (~1e-13 N); Clarabel at tolerances 1e-11 lands within ~1e-8 N.
+AGREE_TOL = 1e-6
+# W tau = w: the closed form adds tau0 + lam k, round-off on ~100 N wrenches ~1e-13.
+WRENCH_TOL = 1e-9
+# Fallback tensions: Clarabel's least-squares step is accurate to ~sqrt(gap tolerance)
+# (~1e-5 N) where the projection on the AWS lands on an edge with a weakly active row
+# (a multiplier near zero); typically the two agree to ~1e-7 N.
+FALLBACK_TOL = 1e-4
+# Wrenches this close to the AWS boundary (margin in N / N m) are ambiguous for an
+# interior-point solver; agreement on feasibility is asserted away from it.
+BOUNDARY = 1e-6
+
+ROBOTS = {
+    "default": default_robot,                              # heavy bases: tipping never binds
+    "light": lambda: variant(base_mass=8.0),               # tipping binds
+    "pretension": lambda: variant(tau_min=5.0, tau_max=60.0),
+}
+N_QP = 400          # per robot: the QP takes 1-3 ms a solve (test budget ~30 s)
+N_CF = 3000         # per robot: the closed form is vectorised
+
+
+def _feasible_requests(robot, rng, n, mode=Mode.TIPPING):
+    """n configurations with wrenches W tau of tensions tau drawn inside C tau <= d."""
+    rho, pose, tau = [], [], []
+    a = robot.arrays
+    while sum(len(t) for t in tau) < n:
+        r, p = sample_configs(rng, n)
+        prob = tension_problem(robot, r, p, mode)
+        t = rng.uniform(a.tau_min, a.tau_max, (n, robot.n_cables))
+        ok = (np.einsum("bmq,bq->bm", prob.C, t) <= prob.d).all(-1)
+        rho.append(r[ok]), pose.append(p[ok]), tau.append(t[ok])
+    rho, pose, tau = (np.concatenate(x)[:n] for x in (rho, pose, tau))
+    prob = tension_problem(robot, rho, pose, mode)
+    return rho, pose, prob, np.einsum("bij,bj->bi", prob.W, tau)
+
+
+def _one(prob, i):
+    """The i-th configuration of a batched problem as an unbatched one."""
+    return dataclasses.replace(prob, W=prob.W[i], C=prob.C[i], d=prob.d[i], tau_ref=prob.tau_ref[i],
+                               degenerate=prob.degenerate[i])
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_closed_form_matches_qp_on_feasible_wrenches(name):
+    robot = ROBOTS[name]()
+    _, _, prob, w = _feasible_requests(robot, np.random.default_rng(1), N_QP)
+    cf = solve_closed_form(prob, w)
+    qp = solve_qp(prob, w)
+    assert (cf.status == Status.FEASIBLE).all() and (qp.status == Status.FEASIBLE).all()
+    assert np.abs(cf.tau - qp.tau).max() <= AGREE_TOL
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_closed_form_solutions_are_exact_and_optimal(name):
+    robot = ROBOTS[name]()
+    rng = np.random.default_rng(2)
+    _, _, prob, w = _feasible_requests(robot, rng, N_CF)
+    res = solve_closed_form(prob, w)
+    assert (res.status == Status.FEASIBLE).all()
+    assert np.isfinite(res.tau).all()
+    assert res.residual.max() <= WRENCH_TOL
+    assert res.violation.max() <= FEAS_TOL
+    if name == "light":                                    # tipping binds for a good share
+        assert res.active_mask[:, 2 * robot.n_cables:].any(-1).mean() > 0.2
+    # Optimality: the objective |tau - tau_ref|^2 does not decrease along +-k
+    # wherever that move stays feasible (1-D convex problem: a local test suffices).
+    from mcdpr_sim.aws import kernel_vector
+    k, _ = kernel_vector(prob.W)
+    f0 = ((res.tau - prob.tau_ref) ** 2).sum(-1)
+    for step in (1e-4, -1e-4):
+        t = res.tau + step * k
+        ok = (np.einsum("bmq,bq->bm", prob.C, t) <= prob.d).all(-1)
+        f = ((t - prob.tau_ref) ** 2).sum(-1)
+        assert (f[ok] >= f0[ok] - 1e-9).all()
+    # The scalar fast path gives the same tensions as the batch.
+    for i in rng.choice(N_CF, 200, replace=False):
+        one = solve_closed_form(_one(prob, i), w[i])
+        assert one.status == Status.FEASIBLE
+        assert np.abs(one.tau - res.tau[i]).max() <= 1e-9
+        assert set(one.active) == set(res[i].active)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_feasibility_matches_aws_and_qp(name):
+    robot = ROBOTS[name]()
+    rng = np.random.default_rng(3)
+    n = 1500
+    rho, pose = sample_configs(rng, n)
+    scale = {"default": 1.0, "light": 0.4, "pretension": 1.0}[name]
+    w = sample_wrenches(rng, n, scale)
+    prob = tension_problem(robot, rho, pose)
+    cf = solve_closed_form(prob, w)
+    mu = capacity_margin(robot, rho, pose, w).mu
+    clear = np.abs(mu) > BOUNDARY
+    assert 0.1 < (mu > 0).mean() < 0.9                     # the sample mixes both cases
+    assert ((cf.status == Status.FEASIBLE) == (mu > 0))[clear].all()
+    inf = cf.status == Status.INFEASIBLE
+    # Fallback: within the constraints, and |W tau - w| is at least the distance
+    # to the most violated facet plane (-mu); a feasible wrench is met exactly.
+    assert cf.violation[inf].max() <= FEAS_TOL
+    assert (cf.residual[inf] >= -mu[inf] - 1e-9).all()
+    assert cf.residual[~inf].max() <= WRENCH_TOL
+    # QP on a subset: same status, same tensions, also for the fallback.
+    sub = rng.choice(np.flatnonzero(clear), N_QP, replace=False)
+    for i in sub:
+        qp = solve_qp(_one(prob, i), w[i])
+        assert qp.status == cf.status[i]
+        if qp.status == Status.FEASIBLE:
+            assert np.abs(qp.tau - cf.tau[i]).max() <= AGREE_TOL
+            continue
+        # Fallback: the same least wrench error (the QP's objective accuracy), the same
+        # tensions to FALLBACK_TOL, the same active rows up to near ties.
+        assert qp.residual == pytest.approx(cf.residual[i], abs=1e-7, rel=1e-7)
+        assert np.abs(qp.tau - cf.tau[i]).max() <= FALLBACK_TOL, (i, qp.tau, cf.tau[i])
+        differ = [prob.names.index(r) for r in set(qp.active) ^ set(cf[i].active)]
+        assert (np.maximum(qp.slack[differ], cf.slack[i][differ]) <= FALLBACK_TOL).all()
+
+
+def test_classic_mode_can_tip_a_light_base_default_mode_does_not():
+    robot = variant(base_mass=8.0)
+    rho, pose, prob, w = _feasible_requests(robot, np.random.default_rng(4), 1000)
+    safe = solve_closed_form(prob, w)
+    classic = distribute(robot, rho, pose, w, mode=Mode.CLASSIC)
+    assert safe.found.all() and classic.found.all()        # both meet the wrench
+    assert classic.residual.max() <= WRENCH_TOL
+    def standing(tau):
+        m_l, m_r = tipping_moments(robot, rho, pose, tau)
+        return ((m_l <= 1e-7) & (m_r >= -1e-7)).all(-1)
+    assert standing(safe.tau).all()
+    tips = ~standing(classic.tau)
+    assert tips.mean() > 0.1                               # the middle tensions tip light bases often
+    # Where the classic tensions tip a base, the default mode holds a tipping row active.
+    assert safe.active_mask[tips][:, 8:].any(-1).all()
+
+
+def test_wrench_outside_through_a_lower_tension_facet_names_that_cable():
+    """w = W tau_b + eps n: tau_b has cable i at tau_min and one other row j tight with
+    the opposite sign along k (so W tau_b is on the AWS boundary), n the outward normal
+    of that Fourier-Motzkin facet. The fallback returns tau_b and names cable i lower."""
+    from mcdpr_sim.aws import kernel_vector
+    robot = default_robot()
+    rng = np.random.default_rng(5)
+    names = [c.name for c in robot.cables]
+    a = robot.arrays
+    rho, pose = sample_configs(rng, 40)
+    done = 0
+    for r, p in zip(rho, pose):
+        prob = tension_problem(robot, r, p)
+        k, _ = kernel_vector(prob.W)
+        i = int(rng.integers(4))
+        for j in range(8):                                 # rows: 0-3 upper, 4-7 lower
+            cj = j % 4
+            if cj == i or (-k[i]) * prob.C[j] @ k >= -1e-3:
+                continue
+            tau_b = 0.5 * (a.tau_min + a.tau_max)
+            tau_b[i] = a.tau_min[i]
+            tau_b[cj] = a.tau_max[cj] if j < 4 else a.tau_min[cj]
+            slack = prob.d - prob.C @ tau_b
+            if np.sort(slack)[2] < 1.0:                    # only rows i-lower and j tight
+                continue
+            Wp = np.linalg.pinv(prob.W)
+            ai, aj = -k[i], prob.C[j] @ k
+            n = Wp.T @ (abs(aj) * prob.C[4 + i] + abs(ai) * prob.C[j])
+            n /= np.linalg.norm(n)
+            w = prob.W @ tau_b + 0.5 * n
+            assert capacity_margin(robot, r, p, w).mu < 0
+            for res in (solve_closed_form(prob, w), solve_qp(prob, w)):
+                assert res.status == Status.INFEASIBLE
+                assert f"{names[i]} lower" in res.active
+                assert set(res.active) == {f"{names[i]} lower", prob.names[j]}
+                assert np.abs(res.tau - tau_b).max() <= AGREE_TOL
+                assert res.residual == pytest.approx(0.5, abs=1e-6)
+            done += 1
+            break
+    assert done >= 10
+
+
+def test_empty_tension_set_keeps_cable_limits_and_reports_tipping():
+    # Very light bases under 20 N pretension: no tension both meets the limits and
+    # keeps them standing. The fallback respects the limits and reports the violation.
+    robot = variant(base_mass=0.5, tau_min=20.0, tau_max=60.0)
+    rho, pose = sample_configs(np.random.default_rng(6), 30)
+    w = np.tile([0.0, 9.81, 0.0], (30, 1))
+    prob = tension_problem(robot, rho, pose)
+    cf = solve_closed_form(prob, w)
+    empty = cf.violation > FEAS_TOL
+    assert empty.any()
+    assert (cf.status[empty] == Status.INFEASIBLE).all()
+    assert (cf.slack[empty][:, :8] >= -FEAS_TOL).all()     # cable limits hold
+    assert np.isfinite(cf.tau).all()
+    for i in np.flatnonzero(empty)[:5]:
+        qp = solve_qp(_one(prob, i), w[i])
+        assert qp.status == Status.INFEASIBLE
+        assert np.abs(qp.tau - cf.tau[i]).max() <= AGREE_TOL
+
+
+def test_singular_and_degenerate_configurations_give_finite_tensions():
+    robot = default_robot()
+    prob = tension_problem(robot, [0.0, 2.0], [1.0, 1.0, 0.0])
+    W = prob.W.copy()
+    W[2] = 0.0                                             # no moment authority: rank 2
+    sing = dataclasses.replace(prob, W=W)
+    for solve in (solve_closed_form, solve_qp):
+        res = solve(sing, [0.0, 9.81, 0.5])
+        assert res.status == Status.SINGULAR
+        assert np.isfinite(res.tau).all() and res.violation <= FEAS_TOL
+        assert res.residual == pytest.approx(0.5, abs=1e-6)   # the moment cannot be met
+    # Platform corner on base 1's upper exit point: a cable of zero length.
+    res = distribute(robot, [0.0, 2.0], [0.5, 2.1, 0.0], [0.0, 9.81, 0.0])
+    assert res.status == Status.DEGENERATE_CABLE
+    assert np.isfinite(res.tau).all() and np.isfinite(res.residual)
+    batch = distribute(robot, [[0.0, 2.0], [0.0, 2.0]], [[0.5, 2.1, 0.0], [1.0, 1.0, 0.0]], [0.0, 9.81, 0.0])
+    assert list(batch.status) == [Status.DEGENERATE_CABLE, Status.FEASIBLE]
+
+
+def test_bad_arguments_raise_value_error():
+    robot = default_robot()
+    prob = tension_problem(robot, [0.0, 2.0], [1.0, 1.0, 0.0])
+    with pytest.raises(ValueError, match="wrench"):
+        solve_closed_form(prob, [0.0, 9.81])
+    with pytest.raises(ValueError, match="NaN"):
+        solve_closed_form(prob, [0.0, np.nan, 0.0])
+    with pytest.raises(ValueError, match="rho"):
+        tension_problem(robot, [0.0, 2.0, 3.0], [1.0, 1.0, 0.0])
+    with pytest.raises(ValueError, match="tau_ref"):
+        tension_problem(robot, [0.0, 2.0], [1.0, 1.0, 0.0], tau_ref=[1.0, 2.0])
+    with pytest.raises(ValueError, match="solver"):
+        distribute(robot, [0.0, 2.0], [1.0, 1.0, 0.0], [0.0, 9.81, 0.0], solver="lp")
+    with pytest.raises(ValueError):
+        tension_problem(robot, [0.0, 2.0], [1.0, 1.0, 0.0], mode="sideways")
+    five = dataclasses.replace(prob, W=np.zeros((3, 5)))
+    with pytest.raises(ValueError, match="4 cables"):
+        solve_closed_form(five, [0.0, 9.81, 0.0])
+    batch = tension_problem(robot, [[0.0, 2.0]] * 3, [[1.0, 1.0, 0.0]] * 3)
+    with pytest.raises(ValueError, match="batch"):
+        solve_closed_form(batch, np.zeros((2, 3)))
+
+
+def test_deterministic():
+    robot = variant(base_mass=8.0)
+    rng = np.random.default_rng(7)
+    rho, pose = sample_configs(rng, 200)
+    w = sample_wrenches(rng, 200, 0.4)
+    a = distribute(robot, rho, pose, w)
+    b = distribute(robot, rho, pose, w)
+    assert np.array_equal(a.tau, b.tau) and np.array_equal(a.status, b.status)
