@@ -12,10 +12,12 @@ ATS holds the origin, so twist feasibility at T implies it at every T' > T; the
 required wrench is c_k + e_k / T^2 and mu is concave in 1/T^2, so wrench feasibility
 at T implies it at T' > T wherever the static wrench is feasible (mu at rest >= 0);
 the base may move farther in a longer segment (the window only widens). Hence, when
-every dynamically feasible cell is also statically feasible, the feasible time set
-is an up-set: (t1, t2) feasible => (t1', t2') feasible for t1' >= t1, t2' >= t2,
-and the transition curve t2_min(t1) does not increase. f2 itself need not be monotone
-(an acceleration can help the cables), so it is not asserted.
+every cell a scheme uses is also feasible at rest, the feasible time set is an
+up-set: (t1, t2) feasible => (t1', t2') feasible for t1' >= t1, t2' >= t2, and the
+transition curve t2_min(t1) does not increase. Cells feasible only in fast motion
+exist (an acceleration can help the cables; on the paper case only for T < ~0.6 s,
+out of the base's reach), so the up-set is a checked observation there, not a law.
+f2 itself need not be monotone, so it is not asserted.
 """
 
 from __future__ import annotations

@@ -1,0 +1,64 @@
+"""Bad input gives a clear error naming the field or the points and why (never a crash or empty file)."""
+
+import pytest
+
+from mcdpr_sim.robot import default_robot
+from planners.__main__ import main
+from planners.planner import PlanningError, plan_task
+from planners.task import TaskFileError, load_task, task_from_dict
+
+ROBOT = default_robot()
+
+
+def task(points=((0.55, 0.80), (1.40, 1.50), (1.80, 0.60)), mass=(1.0, 2.5), t_max=10.0, t_step=1.0):
+    return task_from_dict({
+        "name": "bad", "path": {"points": [list(p) for p in points]},
+        "segments": [{"mass": m, "points": 8} for m in mass],
+        "time": {"t_max": t_max, "t_step": t_step}, "planner": {"rho_step": 0.05}})
+
+
+@pytest.mark.parametrize("data, field", [
+    ({"path": {"points": [[0, 1], [1, 1]]}, "segments": [{"points": 5}]}, "segments[0].mass"),
+    ({"path": {"points": [[0, 1], [1, 1], [2, 1]]}, "segments": [{"mass": 1}]}, "segments"),
+    ({"path": {"points": [[0, 1], [0, 1]]}, "segments": [{"mass": 1}]}, "path.points[1]"),
+    ({"path": {"points": [[0, 1], [1, 1]]}, "segments": [{"mass": -1}]}, "segments[0].mass"),
+    ({"path": {"points": [[0, 1], [1, 1]]}, "segments": [{"mass": 1, "points": 1}]}, "segments[0].points"),
+    ({"path": {"points": [[0, 1], [1, 1]]}, "segments": [{"mass": 1}], "time": {"law": "cubic"}}, "time.law"),
+    ({"path": {"points": [[0, 1], [1, "x"]]}, "segments": [{"mass": 1}]}, "path.points[1][1]"),
+])
+def test_task_file_errors_name_the_field(data, field):
+    with pytest.raises(TaskFileError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        task_from_dict(data)
+
+
+def test_missing_task_file(tmp_path):
+    with pytest.raises(TaskFileError, match="no such task file"):
+        load_task(tmp_path / "none.toml")
+
+
+def test_path_leaving_the_workspace_names_the_points():
+    with pytest.raises(PlanningError, match=r"leaves the workspace .*k=\d+ \(1\.\d+, 2\.\d+\)"):
+        plan_task(ROBOT, task(points=((0.55, 0.8), (1.4, 2.6), (1.8, 0.6))), workers=1)
+
+
+def test_unreachable_points_too_heavy_a_load():
+    # 20 kg weighs 196 N: more than four 45 N cables can lift, whatever rho_2.
+    with pytest.raises(PlanningError, match=r"unreachable.*mu < 0.*k=8"):
+        plan_task(ROBOT, task(mass=(1.0, 20.0)), workers=1)
+
+
+def test_no_feasible_time_pair_says_where_and_why():
+    # Each point is feasible somewhere, but segment 1 needs the base deployed ~1 m by its middle:
+    # not possible at 0.2 m/s with t1 <= 5 s.
+    with pytest.raises(PlanningError, match=r"no feasible time pair.*path point k=\d+.*the base"):
+        plan_task(ROBOT, task(t_max=[5.0, 10.0], t_step=0.5), workers=1)
+
+
+def test_cli_reports_error_and_writes_no_plan(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[path]\npoints = [[0.55, 0.8], [1.4, 2.6]]\n[[segments]]\nmass = 1.0\n'
+                   'points = 5\n[time]\nt_max = 10.0\n[planner]\nrho_step = 0.05\n')
+    out = tmp_path / "out"
+    assert main(["--task", str(bad), "--out", str(out), "--quick"]) == 2
+    assert "leaves the workspace" in capsys.readouterr().err
+    assert not list(out.rglob("*.json"))
