@@ -73,8 +73,10 @@ class MarginLines:
         """x = T^-power for segment times T (...) in s."""
         return np.asarray(T, float) ** (-self.power)
 
-    def evaluate(self, k: np.ndarray, T: np.ndarray) -> np.ndarray:
+    def evaluate(self, k: np.ndarray, T: np.ndarray, n_cols: int | None = None) -> np.ndarray:
         """Margins [m, n, N] at points k (n,) for times T (m,) s; -inf where infeasible.
+
+        n_cols : evaluate only the first n_cols cells (the others are returned as -inf).
 
         Raises ValueError if a time lies outside the range the lines were pruned for.
         """
@@ -85,11 +87,15 @@ class MarginLines:
                              f"were built for (x = T^-{self.power} in [{lo:.6g}, {hi:.6g}]); rebuild the maps "
                              "with that time range")
         L = max(int(self.n_lines[k].max(initial=1)), 1)
-        a, b = self.a[k, :, :L], self.b[k, :, :L]                     # (n, N, L)
+        N = self.a.shape[1]
+        c = N if n_cols is None else max(1, min(int(n_cols), N))
+        a, b = self.a[k, :c, :L], self.b[k, :c, :L]                   # (n, c, L)
         xs = x[:, None, None, None]
-        m = (a[None] - b[None] * xs).min(-1)                          # (m, n, N)
-        ok = (xs[..., 0] >= self.x_lo[k][None]) & (xs[..., 0] <= self.x_hi[k][None]) & (m >= 0)
-        return np.where(ok, m, -np.inf)
+        m = (a[None] - b[None] * xs).min(-1)                          # (m, n, c)
+        ok = (xs[..., 0] >= self.x_lo[k, :c][None]) & (xs[..., 0] <= self.x_hi[k, :c][None]) & (m >= 0)
+        out = np.full((len(x), len(k), N), -np.inf)
+        out[..., :c] = np.where(ok, m, -np.inf)
+        return out
 
 
 def _lines(normals: np.ndarray, offsets: np.ndarray, status: np.ndarray, c: np.ndarray, e: np.ndarray,
@@ -151,10 +157,19 @@ def _work(sl: slice):
     mu = _lines(A.halfspaces.normals, A.halfspaces.offsets, A.status, J["c"][k], J["e"][k], J["rws_box"],
                 J["x_mu"], 2)
     del A
-    T = ats(J["robot"], rho, pose)
-    v = J["v"][k]
-    nu = _lines(T.halfspaces.normals, T.halfspaces.offsets, T.status, np.zeros_like(v), v, J["rts_box"],
-                J["x_nu"], 1)
+    # nu only matters where the wrench is feasible at some grid time: skip the ATS elsewhere.
+    need = mu[2] <= mu[3]
+    C = len(k)
+    nu = (np.full((C, 1), np.inf), np.zeros((C, 1)), np.full(C, np.inf), np.full(C, -np.inf))
+    if need.any():
+        T = ats(J["robot"], rho[need], pose[need])
+        v = J["v"][k[need]]
+        part = _lines(T.halfspaces.normals, T.halfspaces.offsets, T.status, np.zeros_like(v), v,
+                      J["rts_box"], J["x_nu"], 1)
+        L = part[0].shape[1]
+        nu = (np.full((C, L), np.inf), np.zeros((C, L)), nu[2], nu[3])
+        for dst, src in zip(nu, part):
+            dst[need] = src
     return sl, mu, nu
 
 

@@ -75,8 +75,9 @@ def segment_values(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, f
     T = np.asarray(T, float)
 
     def stage(k: int) -> np.ndarray:
-        mu = maps.mu.evaluate(np.array([k]), T)[:, 0]
-        nu = maps.nu.evaluate(np.array([k]), T)[:, 0]
+        n = maps.n_computed[k]                       # cells beyond are -inf (out of reach)
+        mu = maps.mu.evaluate(np.array([k]), T, n)[:, 0]
+        nu = maps.nu.evaluate(np.array([k]), T, n)[:, 0]
         return np.where(nu >= 0, weight[k] * mu, -np.inf)
 
     order = k_all if forward else k_all[::-1]
