@@ -64,3 +64,247 @@ def fm_margin(A, b, d, rws, allowed, q0):  # pragma: no cover - compiled
                     best = min(best, s)
         out[n] = best
     return out
+
+
+@numba.njit(cache=True)
+def _is_facet(n0, n1, n2, o, verts, vmask, tol):  # pragma: no cover - compiled
+    """``facet_mask`` for one half-space: three non-collinear vertices on its plane.
+
+    verts (V, 3) already centred as in facet_mask (the offset o likewise)."""
+    V = verts.shape[0]
+    cnt = 0.0
+    s = np.zeros(3)
+    S = np.zeros((3, 3))
+    for v in range(V):
+        if not vmask[v]:
+            continue
+        dist = o - n0 * verts[v, 0] - n1 * verts[v, 1] - n2 * verts[v, 2]
+        if abs(dist) > tol:
+            continue
+        cnt += 1.0
+        for a in range(3):
+            s[a] += verts[v, a]
+            for c in range(3):
+                S[a, c] += verts[v, a] * verts[v, c]
+    if cnt < 3:
+        return False
+    for a in range(3):
+        for c in range(3):
+            S[a, c] -= s[a] * s[c] / cnt
+    e2 = (S[0, 0] * S[1, 1] - S[0, 1] ** 2 + S[0, 0] * S[2, 2] - S[0, 2] ** 2
+          + S[1, 1] * S[2, 2] - S[1, 2] ** 2)
+    tr = S[0, 0] + S[1, 1] + S[2, 2]
+    return e2 > (1e3 * tol) ** 2 * max(tr, tol * tol)
+
+
+@numba.njit(cache=True)
+def exact_fm_margin(A, b, d, pairs, rws, verts, vmask, tol):  # pragma: no cover - compiled
+    """Exact capacity margin: min over facets only, on a batch of polytopes.
+
+    A, b, d, pairs as for ``eliminate_scalar``; rws (B, V, 3); verts (B, K, 3) the
+    polytope's vertex candidates with mask (B, K); tol (B,) plane-incidence
+    tolerance. Half-spaces are tried in order of their signed distance; the first
+    that is a facet (``facet_mask``'s test) gives the margin. Returns (B,).
+    """
+    B, m, _ = A.shape
+    P = pairs.shape[0]
+    V = rws.shape[1]
+    K = verts.shape[1]
+    out = np.empty(B)
+    N = np.empty((m + P, 3))
+    off = np.empty(m + P)
+    dist = np.empty(m + P)
+    cv = np.empty((K, 3))
+    for n in range(B):
+        # Centre the vertices (as facet_mask does) so the scatter does not cancel.
+        c = np.zeros(3)
+        cnt = 0.0
+        for k in range(K):
+            if vmask[n, k]:
+                cnt += 1.0
+                for a in range(3):
+                    c[a] += verts[n, k, a]
+        for a in range(3):
+            c[a] /= max(cnt, 1.0)
+        for k in range(K):
+            for a in range(3):
+                cv[k, a] = verts[n, k, a] - c[a]
+        L = 0
+        for r in range(m + P):
+            if r < m:
+                if abs(b[n, r]) > ZERO_TOL:
+                    continue
+                x0, x1, x2, o, scale = A[n, r, 0], A[n, r, 1], A[n, r, 2], d[n, r], 1.0
+            else:
+                i, j = pairs[r - m, 0], pairs[r - m, 1]
+                bi, bj = b[n, i], b[n, j]
+                if not (bi > ZERO_TOL and bj < -ZERO_TOL):
+                    continue
+                y0, y1, y2 = -bj * A[n, i, 0], -bj * A[n, i, 1], -bj * A[n, i, 2]
+                z0, z1, z2 = bi * A[n, j, 0], bi * A[n, j, 1], bi * A[n, j, 2]
+                x0, x1, x2 = y0 + z0, y1 + z1, y2 + z2
+                o = -bj * d[n, i] + bi * d[n, j]
+                scale = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2 + z0 * z0 + z1 * z1 + z2 * z2)
+            nrm = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+            if nrm <= DEGENERATE_NORMAL * scale:
+                continue                         # empty sets were flagged by the caller's status
+            N[L, 0], N[L, 1], N[L, 2], off[L] = x0 / nrm, x1 / nrm, x2 / nrm, o / nrm
+            best = np.inf
+            for v in range(V):
+                best = min(best, off[L] - N[L, 0] * rws[n, v, 0] - N[L, 1] * rws[n, v, 1]
+                           - N[L, 2] * rws[n, v, 2])
+            dist[L] = best
+            L += 1
+        order = np.argsort(dist[:L])
+        out[n] = np.inf
+        for t in range(L):
+            l = order[t]
+            oc = off[l] - N[l, 0] * c[0] - N[l, 1] * c[1] - N[l, 2] * c[2]
+            if _is_facet(N[l, 0], N[l, 1], N[l, 2], oc, cv, vmask[n], tol[n]):
+                out[n] = dist[l]
+                break
+    return out
+
+
+@numba.njit(cache=True)
+def enumerate_vertices(C, d, combos, tol):  # pragma: no cover - compiled
+    """Vertices of {x : C x <= d} from every set of k tight rows (``polytope.enumerate_vertices``).
+
+    C (B, m, k), d (B, m), combos (M, k) row indices. Returns x (B, M, k) and ok (B, M):
+    the k x k system is non-singular (|det| > 1e-12 prod |rows|, Gaussian elimination
+    with partial pivoting) and the solution meets every row within tol of its scale.
+    """
+    B, m, k = C.shape
+    M = combos.shape[0]
+    x = np.zeros((B, M, k))
+    ok = np.zeros((B, M), np.bool_)
+    Ms = np.empty((k, k))
+    rhs = np.empty(k)
+    for n in range(B):
+        for t in range(M):
+            scale = 1.0
+            for r in range(k):
+                row = combos[t, r]
+                nr = 0.0
+                for c in range(k):
+                    Ms[r, c] = C[n, row, c]
+                    nr += C[n, row, c] ** 2
+                scale *= math.sqrt(nr)
+                rhs[r] = d[n, row]
+            det = 1.0
+            for c in range(k):                      # elimination with partial pivoting
+                p = c
+                for r in range(c + 1, k):
+                    if abs(Ms[r, c]) > abs(Ms[p, c]):
+                        p = r
+                if p != c:
+                    for cc in range(k):
+                        Ms[c, cc], Ms[p, cc] = Ms[p, cc], Ms[c, cc]
+                    rhs[c], rhs[p] = rhs[p], rhs[c]
+                    det = -det
+                det *= Ms[c, c]
+                if Ms[c, c] == 0.0:
+                    break
+                for r in range(c + 1, k):
+                    f = Ms[r, c] / Ms[c, c]
+                    for cc in range(c, k):
+                        Ms[r, cc] -= f * Ms[c, cc]
+                    rhs[r] -= f * rhs[c]
+            if not abs(det) > 1e-12 * max(scale, 1e-300):
+                continue
+            xmax = 1.0
+            for r in range(k - 1, -1, -1):
+                s = rhs[r]
+                for cc in range(r + 1, k):
+                    s -= Ms[r, cc] * x[n, t, cc]
+                x[n, t, r] = s / Ms[r, r]
+                xmax = max(xmax, abs(x[n, t, r]))
+            feasible = True
+            for row in range(m):
+                s = -d[n, row]
+                nr = 0.0
+                for c in range(k):
+                    s += C[n, row, c] * x[n, t, c]
+                    nr += C[n, row, c] ** 2
+                if s > tol * max(math.sqrt(nr) * xmax, abs(d[n, row]) + 1.0):
+                    feasible = False
+                    break
+            ok[n, t] = feasible
+    return x, ok
+
+
+@numba.njit(cache=True)
+def _det3(a00, a01, a02, a10, a11, a12, a20, a21, a22):  # pragma: no cover - compiled
+    return a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
+
+
+@numba.njit(cache=True)
+def lifted_rows(W, G, h, tau_min, tau_max, singular_tol):  # pragma: no cover - compiled
+    """Tension set of a 4-cable robot as rows A w + b lam <= d (see ``aws._lift``).
+
+    W (B, 3, 4), G (B, t, 4) unit tipping rows with offsets h (B, t), tension limits
+    (B, 4). tau = W^+ w + lam k with k the unit kernel vector by cofactors and
+    W^+ = W^T (W W^T)^-1. Row order: the box row of each cable with c k = +|k_i|,
+    the tipping rows, then the box twins (c k = -|k_i|). Returns A (B, 8 + t, 3),
+    b, d (B, 8 + t) and singular (B,) (|k| <= singular_tol |W|_F^3: rank W < 3).
+    """
+    B = W.shape[0]
+    t = G.shape[1]
+    m = 8 + t
+    A = np.zeros((B, m, 3))
+    b = np.zeros((B, m))
+    d = np.zeros((B, m))
+    singular = np.zeros(B, np.bool_)
+    k = np.empty(4)
+    Wp = np.empty((4, 3))
+    for n in range(B):
+        w = W[n]
+        k[0] = _det3(w[0, 1], w[0, 2], w[0, 3], w[1, 1], w[1, 2], w[1, 3], w[2, 1], w[2, 2], w[2, 3])
+        k[1] = -_det3(w[0, 0], w[0, 2], w[0, 3], w[1, 0], w[1, 2], w[1, 3], w[2, 0], w[2, 2], w[2, 3])
+        k[2] = _det3(w[0, 0], w[0, 1], w[0, 3], w[1, 0], w[1, 1], w[1, 3], w[2, 0], w[2, 1], w[2, 3])
+        k[3] = -_det3(w[0, 0], w[0, 1], w[0, 2], w[1, 0], w[1, 1], w[1, 2], w[2, 0], w[2, 1], w[2, 2])
+        nk = math.sqrt(k[0] ** 2 + k[1] ** 2 + k[2] ** 2 + k[3] ** 2)
+        fro = 0.0
+        for i in range(3):
+            for j in range(4):
+                fro += w[i, j] ** 2
+        fro = math.sqrt(fro)
+        if nk <= singular_tol * max(fro, 1e-300) ** 3:
+            singular[n] = True
+            continue
+        for i in range(4):
+            k[i] /= nk
+        # Gram matrix M = W W^T and its inverse by the adjugate.
+        M = np.zeros((3, 3))
+        for i in range(3):
+            for j in range(3):
+                for c in range(4):
+                    M[i, j] += w[i, c] * w[j, c]
+        a_, b_, c_, e_, f_, i_ = M[0, 0], M[0, 1], M[0, 2], M[1, 1], M[1, 2], M[2, 2]
+        A0, B0, C0 = e_ * i_ - f_ * f_, c_ * f_ - b_ * i_, b_ * f_ - c_ * e_
+        E0, F0, I0 = a_ * i_ - c_ * c_, b_ * c_ - a_ * f_, a_ * e_ - b_ * b_
+        det = a_ * A0 + b_ * B0 + c_ * C0
+        inv = np.array([[A0, B0, C0], [B0, E0, F0], [C0, F0, I0]]) / det
+        for c in range(4):
+            for j in range(3):
+                Wp[c, j] = w[0, c] * inv[0, j] + w[1, c] * inv[1, j] + w[2, c] * inv[2, j]
+        for c in range(4):
+            s = 1.0 if k[c] >= 0 else -1.0
+            for j in range(3):
+                A[n, c, j] = s * Wp[c, j]
+                A[n, 4 + t + c, j] = -s * Wp[c, j]
+            b[n, c], b[n, 4 + t + c] = abs(k[c]), -abs(k[c])
+            d[n, c] = tau_max[n, c] if s > 0 else -tau_min[n, c]
+            d[n, 4 + t + c] = -tau_min[n, c] if s > 0 else tau_max[n, c]
+        for r in range(t):
+            for j in range(3):
+                acc = 0.0
+                for c in range(4):
+                    acc += G[n, r, c] * Wp[c, j]
+                A[n, 4 + r, j] = acc
+            acc = 0.0
+            for c in range(4):
+                acc += G[n, r, c] * k[c]
+            b[n, 4 + r] = acc
+            d[n, 4 + r] = h[n, r]
+    return A, b, d, singular

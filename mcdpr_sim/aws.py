@@ -135,21 +135,6 @@ def kernel_vector(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return k / np.where(singular, 1.0, nk)[..., None], singular
 
 
-def _pinv_full_row_rank(W: np.ndarray, singular: np.ndarray) -> np.ndarray:
-    """W^+ = W^T (W W^T)^-1 (..., q, 3) via the adjugate; identity-padded where singular (unused there)."""
-    M = W @ np.swapaxes(W, -1, -2)
-    M = np.where(singular[..., None, None], np.eye(3), M)
-    adj = np.empty_like(M)
-    for i in range(3):
-        for j in range(3):
-            r = [x for x in range(3) if x != j]
-            c = [x for x in range(3) if x != i]
-            m = M[..., r, :][..., :, c]
-            adj[..., i, j] = (-1) ** (i + j) * (m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0])
-    inv = adj / _det3(M)[..., None, None]
-    return np.swapaxes(W, -1, -2) @ inv
-
-
 @dataclass(frozen=True)
 class AWS:
     """The AWS at a batch of configurations.
@@ -217,16 +202,15 @@ def _lift(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool) -> tup
         raise ValueError(f"the fast AWS method needs 4 cables (one degree of redundancy), the robot has "
                          f"{q}; use mcdpr_sim.projection.aws_generic_one")
     ts = tension_set(robot, rho, pose, tipping)
-    k, singular = kernel_vector(ts.W)
-    Wp = _pinv_full_row_rank(ts.W, singular)                             # (..., q, 3)
-    # tau = W^+ w + lam k: a row c tau <= e becomes (c W^+) w + (c k) lam <= e. The box
-    # row of cable i with c k = +|k_i| goes first, its twin (-|k_i|) last.
-    s = np.where(k >= 0, 1.0, -1.0)
-    sW = s[..., None] * Wp
-    A = np.concatenate([sW, ts.G @ Wp, -sW], -2)
-    b = np.concatenate([np.abs(k), np.einsum("...mq,...q->...m", ts.G, k), -np.abs(k)], -1)
-    d = np.concatenate([np.where(s > 0, ts.tau_max, -ts.tau_min), ts.h,
-                        np.where(s > 0, -ts.tau_min, ts.tau_max)], -1)
+    batch = ts.degenerate_cable.shape
+    n, t = ts.degenerate_cable.size, ts.G.shape[-2]
+    flat = lambda x, *tail: np.ascontiguousarray(np.broadcast_to(x, batch + tail).reshape((n,) + tail))  # noqa: E731
+    # tau = W^+ w + lam k: a row c tau <= e becomes (c W^+) w + (c k) lam <= e (compiled loop).
+    A, b, d, singular = _kernels.lifted_rows(flat(ts.W, 3, 4), flat(ts.G, t, 4), flat(ts.h, t),
+                                             flat(ts.tau_min, 4), flat(ts.tau_max, 4), SINGULAR_TOL)
+    m = A.shape[1]
+    A, b, d, singular = A.reshape(batch + (m, 3)), b.reshape(batch + (m,)), d.reshape(batch + (m,)), \
+        singular.reshape(batch)
     status = np.full(ts.degenerate_cable.shape, Status.OK, dtype=np.int8)
     status[singular] = Status.SINGULAR
     status[ts.degenerate_cable] = Status.DEGENERATE_CABLE
@@ -304,7 +288,7 @@ def _tension_vertices(robot: Robot, ts: TensionSet) -> tuple[np.ndarray, np.ndar
 def _polytope_vertices(robot: Robot, ts: TensionSet):
     """AWS vertex candidates (B, V, 3), mask (B, V), status (B,) and tolerance (B,) of a 1-D batch."""
     tv, tmask = _tension_vertices(robot, ts)
-    wv = np.einsum("bij,bvj->bvi", ts.W, tv)
+    wv = tv @ np.swapaxes(ts.W, -1, -2)
     tol = 1e-9 * _scale(ts)
     st = np.full(tol.shape, Status.OK, dtype=np.int8)
     st[is_flat(wv, tmask, tol)] = Status.FLAT
@@ -335,22 +319,9 @@ def _exact(robot: Robot, ts: TensionSet, res: AWS) -> AWS:
 
 def _exact_margin(robot: Robot, ts: TensionSet, lift: _Lifted, rws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact mu (B,) and status (B,) on a 1-D batch: the most violated half-space
-    that is a facet, found by testing candidates in order of distance."""
+    that is a facet (compiled: candidates tried in order of distance)."""
     wv, vmask, st, tol = _polytope_vertices(robot, ts)
-    hs = lift.halfspaces()
-    N, o = hs.normals, hs.offsets
-    dist = (o[:, :, None] - N @ np.swapaxes(rws, -1, -2)).min(-1)                  # (B, L)
-    order = np.argsort(dist, axis=-1)
-    mu = np.full(st.shape, np.inf)
-    todo = np.flatnonzero(st == Status.OK)
-    for r in range(order.shape[1]):
-        if todo.size == 0:
-            break
-        l = order[todo, r]
-        cand = HalfSpaces(N[todo, l][:, None], o[todo, l][:, None], np.zeros(todo.size, bool))
-        hit = facet_mask(cand, wv[todo], vmask[todo], tol[todo])[:, 0] | ~np.isfinite(o[todo, l])
-        mu[todo[hit]] = dist[todo[hit], l[hit]]
-        todo = todo[~hit]
+    mu = _kernels.exact_fm_margin(lift.A, lift.b, lift.d, lift.pairs, np.ascontiguousarray(rws), wv, vmask, tol)
     mu[st != Status.OK] = -np.inf
     return mu, st
 

@@ -134,28 +134,17 @@ def enumerate_vertices(C: np.ndarray, d: np.ndarray, tol: float = 1e-9) -> tuple
     C : (..., m, k), d : (..., m). Returns candidates (..., M, k) and a mask (..., M)
     of those that are true vertices (unique solution, all rows satisfied within
     ``tol`` times the row scale). Duplicates (degenerate vertices) may appear.
-    Cost grows as binomial(m, k): meant for small blocks.
+    Cost grows as binomial(m, k): meant for small blocks. Compiled loop in _kernels.
     """
+    from . import _kernels  # the kernels import this module's tolerances
+
     m, k = C.shape[-2:]
-    combos = _combinations(m, k)                               # (M, k)
-    Cs = C[..., combos, :]                                     # (..., M, k, k)
-    ds = d[..., combos]                                        # (..., M, k)
-    scale = np.prod(np.linalg.norm(Cs, axis=-1), axis=-1)
-    if k == 2:   # Cramer's rule: batched LAPACK calls cost more than the arithmetic here
-        det = Cs[..., 0, 0] * Cs[..., 1, 1] - Cs[..., 0, 1] * Cs[..., 1, 0]
-        ok = np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)
-        inv = 1.0 / np.where(ok, det, 1.0)
-        x = np.stack([(ds[..., 0] * Cs[..., 1, 1] - ds[..., 1] * Cs[..., 0, 1]) * inv,
-                      (Cs[..., 0, 0] * ds[..., 1] - Cs[..., 1, 0] * ds[..., 0]) * inv], -1)
-    else:
-        det = np.linalg.det(Cs)
-        ok = np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)
-        Cs = np.where(ok[..., None, None], Cs, np.eye(k))
-        x = np.linalg.solve(Cs, ds[..., None])[..., 0]
-    resid = np.einsum("...mk,...Mk->...Mm", C, x) - d[..., None, :]
-    row_scale = np.linalg.norm(C, axis=-1)[..., None, :] * np.maximum(1.0, np.abs(x)).max(-1, keepdims=True)
-    feasible = (resid <= tol * np.maximum(row_scale, np.abs(d)[..., None, :] + 1.0)).all(-1)
-    return x, ok & feasible
+    batch = C.shape[:-2]
+    n = int(np.prod(batch))
+    combos = _combinations(m, k)
+    x, ok = _kernels.enumerate_vertices(np.ascontiguousarray(C.reshape(n, m, k), dtype=float),
+                                        np.ascontiguousarray(d.reshape(n, m), dtype=float), combos, tol)
+    return x.reshape(batch + x.shape[1:]), ok.reshape(batch + ok.shape[1:])
 
 
 def facet_mask(hs: HalfSpaces, vertices: np.ndarray, vmask: np.ndarray, tol: np.ndarray) -> np.ndarray:
@@ -186,11 +175,27 @@ def facet_mask(hs: HalfSpaces, vertices: np.ndarray, vmask: np.ndarray, tol: np.
     return (cnt >= 3) & (e2 > (1e3 * tol) ** 2 * np.maximum(tr, tol ** 2))
 
 
-def is_flat(vertices: np.ndarray, vmask: np.ndarray, tol: float) -> np.ndarray:
-    """(...) bool: the masked points (..., V, 3) span less than 3 dimensions (within tol)."""
+def is_flat(vertices: np.ndarray, vmask: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """(...) bool: the masked points (..., V, 3) span less than 3 dimensions.
+
+    Flat when the smallest singular value of the centred points is within
+    10 tol sqrt(count), i.e. the scatter's smallest eigenvalue within (10 tol)^2 count.
+    """
     w = vmask.astype(float)
     cnt = w.sum(-1)
     mean = np.einsum("...v,...vn->...n", w, vertices) / np.maximum(cnt, 1.0)[..., None]
-    dev = (vertices - mean[..., None, :]) * np.sqrt(w)[..., None]
-    sv = np.linalg.svd(dev, compute_uv=False)                                     # (..., 3)
-    return (cnt < 4) | (sv[..., -1] <= 10 * tol * np.sqrt(np.maximum(cnt, 1.0)))
+    dev = (vertices - mean[..., None, :]) * w[..., None]
+    S = np.swapaxes(dev, -1, -2) @ dev
+    return (cnt < 4) | (_sym3_min_eigenvalue(S) <= (10 * np.asarray(tol)) ** 2 * np.maximum(cnt, 1.0))
+
+
+def _sym3_min_eigenvalue(S: np.ndarray) -> np.ndarray:
+    """Smallest eigenvalue (...) of symmetric PSD (..., 3, 3), closed form (trigonometric)."""
+    p1 = S[..., 0, 1] ** 2 + S[..., 0, 2] ** 2 + S[..., 1, 2] ** 2
+    qm = (S[..., 0, 0] + S[..., 1, 1] + S[..., 2, 2]) / 3.0
+    p2 = (S[..., 0, 0] - qm) ** 2 + (S[..., 1, 1] - qm) ** 2 + (S[..., 2, 2] - qm) ** 2 + 2.0 * p1
+    p = np.sqrt(p2 / 6.0)
+    Bm = (S - qm[..., None, None] * np.eye(3)) / np.where(p > 0, p, 1.0)[..., None, None]
+    r = np.clip(np.linalg.det(Bm) / 2.0, -1.0, 1.0)
+    phi = np.arccos(r) / 3.0
+    return np.where(p > 0, qm + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0), qm)
