@@ -32,13 +32,10 @@ def required_wrenches(rng, n, mass=2.5):
     return np.concatenate([mass * (a + [0.0, 9.81]), np.zeros((n, 1))], -1)
 
 
-def best_rate(fn, n, repeats=3):
-    best = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return n / best, best
+def timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
 
 
 def main(argv=None):
@@ -64,10 +61,14 @@ def main(argv=None):
             aws(robot, rho[s:s + args.chunk], pose[s:s + args.chunk]).margin(w[s:s + args.chunk])
 
     ng = args.n_generic
-    mu_fast = fast()
-    rate_fast, t_fast = best_rate(fast, args.n)
-    rate_sign, _ = best_rate(fast_sign, args.n)
-    rate_gen, t_gen = best_rate(lambda: capacity_margin_generic(robot, rho[:ng], pose[:ng], w[:ng]), ng, repeats=1)
+    mu_fast = fast()                       # warm-up: compiles the kernels
+    # Interleave the methods so that load from other processes hits both alike; best of 3 each.
+    t_fast = t_sign = t_gen = np.inf
+    for _ in range(3):
+        t_fast = min(t_fast, timed(fast))
+        t_sign = min(t_sign, timed(fast_sign))
+        t_gen = min(t_gen, timed(lambda: capacity_margin_generic(robot, rho[:ng], pose[:ng], w[:ng])))
+    rate_fast, rate_sign, rate_gen = args.n / t_fast, args.n / t_sign, ng / t_gen
     mu_gen, _ = capacity_margin_generic(robot, rho[:ng], pose[:ng], w[:ng])
     ok = np.isfinite(mu_gen)
     err = np.abs(mu_fast[:ng][ok] - mu_gen[ok]).max()

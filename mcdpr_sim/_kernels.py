@@ -308,3 +308,50 @@ def lifted_rows(W, G, h, tau_min, tau_max, singular_tol):  # pragma: no cover - 
             b[n, 4 + r] = acc
             d[n, 4 + r] = h[n, r]
     return A, b, d, singular
+
+
+@numba.njit(cache=True)
+def eliminate_scalar(A, b, d, pairs):  # pragma: no cover - compiled
+    """Fourier-Motzkin elimination of one variable (``polytope.eliminate_scalar``).
+
+    A (B, m, n), b, d (B, m), pairs (P, 2). Slots: the m rows (used where b = 0),
+    then the P pairs (used where b_i > 0 > b_j). Unused slots: zero normal, +inf
+    offset. Returns unit normals (B, m + P, n), offsets (B, m + P), infeasible (B,).
+    """
+    B, m, nd = A.shape
+    P = pairs.shape[0]
+    N = np.zeros((B, m + P, nd))
+    o = np.full((B, m + P), np.inf)
+    infeasible = np.zeros(B, np.bool_)
+    x = np.empty(nd)
+    for n in range(B):
+        for r in range(m + P):
+            if r < m:
+                if abs(b[n, r]) > ZERO_TOL:
+                    continue
+                for c in range(nd):
+                    x[c] = A[n, r, c]
+                off, scale = d[n, r], 1.0
+            else:
+                i, j = pairs[r - m, 0], pairs[r - m, 1]
+                bi, bj = b[n, i], b[n, j]
+                if not (bi > ZERO_TOL and bj < -ZERO_TOL):
+                    continue
+                s2 = 0.0
+                for c in range(nd):
+                    y, z = -bj * A[n, i, c], bi * A[n, j, c]
+                    x[c] = y + z
+                    s2 += y * y + z * z
+                off, scale = -bj * d[n, i] + bi * d[n, j], math.sqrt(s2)
+            nrm = 0.0
+            for c in range(nd):
+                nrm += x[c] * x[c]
+            nrm = math.sqrt(nrm)
+            if nrm <= DEGENERATE_NORMAL * scale:     # 0 <= off: drop it, or the set is empty
+                if off < -ZERO_TOL:
+                    infeasible[n] = True
+                continue
+            for c in range(nd):
+                N[n, r, c] = x[c] / nrm
+            o[n, r] = off / nrm
+    return N, o, infeasible

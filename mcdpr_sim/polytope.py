@@ -84,38 +84,25 @@ def eliminate_scalar(A: np.ndarray, b: np.ndarray, d: np.ndarray, pairs: np.ndar
 
     Returns
     -------
-    HalfSpaces with P slots (m + P if some b_i = 0): row i itself where b_i = 0, and for every valid
+    HalfSpaces with m + P slots: row i itself where b_i = 0, and for every valid
     pair the combination (-b_j) row_i + b_i row_j, which is free of lam.
     Together they describe the projection exactly; many are redundant (see
     ``facet_mask``).
     """
-    m = A.shape[-2]
+    from . import _kernels  # the kernels import this module's tolerances
+
+    m, n = A.shape[-2:]
+    batch = A.shape[:-2]
+    size = int(np.prod(batch))
     if pairs is None:
         pairs = _all_pairs(m)
-    i, j = pairs[:, 0], pairs[:, 1]
-    zero = np.abs(b) <= ZERO_TOL
-    bi, bj = b[..., i], b[..., j]
-    valid = (bi > ZERO_TOL) & (bj < -ZERO_TOL)
-    # (-b_j) row_i + b_i row_j, both weights > 0 on valid pairs. In-place: this is the hot path.
-    Ai, Aj = A[..., i, :] * (-bj)[..., None], A[..., j, :] * bi[..., None]
-    scale = np.sqrt(np.einsum("...k,...k->...", Ai, Ai) + np.einsum("...k,...k->...", Aj, Aj))
-    N = Ai + Aj
-    o = d[..., i] * (-bj) + d[..., j] * bi
-    if zero.any():   # rows free of lam pass through; rare, so their slots exist only when needed
-        N = np.concatenate([A, N], axis=-2)
-        o = np.concatenate([d, o], axis=-1)
-        valid = np.concatenate([zero, valid], axis=-1)
-        scale = np.concatenate([np.ones_like(d), scale], axis=-1)
-    norm = np.sqrt(np.einsum("...k,...k->...", N, N))
-    degenerate = norm <= DEGENERATE_NORMAL * scale
-    keep = valid & ~degenerate
-    # A vanishing normal is the statement 0 <= o: drop it, or flag the set empty.
-    infeasible = (valid & degenerate & (o < -ZERO_TOL)).any(axis=-1)
-    inv = np.divide(1.0, norm, out=np.zeros_like(norm), where=keep)    # 0 on dropped slots
-    N *= inv[..., None]
-    o *= inv
-    o[~keep] = np.inf
-    return HalfSpaces(N, o, infeasible)
+    N, o, infeasible = _kernels.eliminate_scalar(
+        np.ascontiguousarray(np.broadcast_to(A, batch + (m, n)).reshape(size, m, n), dtype=float),
+        np.ascontiguousarray(np.broadcast_to(b, batch + (m,)).reshape(size, m), dtype=float),
+        np.ascontiguousarray(np.broadcast_to(d, batch + (m,)).reshape(size, m), dtype=float),
+        np.ascontiguousarray(pairs))
+    L = N.shape[1]
+    return HalfSpaces(N.reshape(batch + (L, n)), o.reshape(batch + (L,)), infeasible.reshape(batch))
 
 
 @lru_cache(maxsize=None)
