@@ -14,16 +14,16 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m mcdpr_sim.cli paper
+	MPLBACKEND=Agg $(BIN)/mcdpr paper
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n 2
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/run_all.py
+	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 models: $(STAMP)
-	$(BIN)/python -m mcdpr_sim.cli models
+	$(BIN)/mcdpr models
 
 clean:
 	rm -rf $(VENV) renders/*

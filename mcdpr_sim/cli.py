@@ -1,0 +1,133 @@
+"""The ``mcdpr`` command: one subcommand per main job.
+
+    mcdpr paper     the paper case end to end, outputs under renders/
+    mcdpr margin    capacity and twist margins of one configuration (JSON)
+    mcdpr plan      plan a task (efficiency maps, DP, time sets, Pareto, plans)
+    mcdpr models    regenerate the committed MJCF models under models/
+
+Errors in the inputs print one line with the fix and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .robot import ROBOTS_DIR, RobotFileError, load_robot
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class UsageError(Exception):
+    """Bad command-line input: the message is printed as one line."""
+
+
+def resolve_robot(name_or_path: str):
+    """A robot file path, or the name of one in scenarios/robots/ (e.g. planar_fastkit)."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return load_robot(p)
+    candidate = ROBOTS_DIR / f"{name_or_path}.toml"
+    if candidate.is_file():
+        return load_robot(candidate)
+    known = ", ".join(sorted(f.stem for f in ROBOTS_DIR.glob("*.toml")))
+    raise UsageError(f"unknown robot {name_or_path!r}; give a .toml path or one of: {known}")
+
+
+def _floats(text: str, n: int, what: str, unit: str) -> np.ndarray:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != n or not np.isfinite(vals).all():
+        raise UsageError(f"--{what}: expected {n} comma-separated numbers in {unit}, got {text!r}")
+    return np.array(vals)
+
+
+def cmd_margin(a) -> int:
+    from .ats import twist_margin
+    from .aws import Status, capacity_margin
+
+    robot = resolve_robot(a.robot)
+    rho = _floats(a.rho, robot.n_bases, "rho", "m (one per base)")
+    pose = _floats(a.pose, 3, "pose", "m, m, rad (x, y, phi)")
+    w = _floats(a.wrench, 3, "wrench", "N, N, N m") if a.wrench else \
+        np.array([0.0, robot.platform.mass * robot.gravity, 0.0])
+    t = _floats(a.twist, 3, "twist", "m/s, m/s, rad/s") if a.twist else np.zeros(3)
+    m = capacity_margin(robot, rho, pose, w, tipping=not a.no_tipping)
+    out = {"robot": robot.name, "rho_m": rho.tolist(), "pose": pose.tolist(), "wrench_N": w.tolist(),
+           "twist": t.tolist(), "mu": float(m.mu), "aws_status": Status(int(m.status)).name,
+           "nu": float(twist_margin(robot, rho, pose, t))}
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+def cmd_plan(a) -> int:
+    from planners.__main__ import main as planners_main
+
+    argv = ["--out", a.out] + (["--quick"] if a.quick else []) + (["--task", a.task] if a.task else [])
+    return planners_main(argv)
+
+
+def cmd_models(a) -> int:
+    from .mjcf import main as mjcf_main
+
+    return mjcf_main([])
+
+
+def cmd_paper(a) -> int:
+    from .paper import run_paper
+
+    run_paper(Path(a.out), quick=a.quick)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="mcdpr", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("paper", help="run the paper case end to end (plan, figures, summary) under renders/",
+                       description="Plan the paper's pick-and-place task on the planar FASTKIT, write the figures, "
+                                   "the selected Pareto plans and a summary under OUT.")
+    p.add_argument("--out", default=str(ROOT / "renders"), help="output folder (default renders/)")
+    p.add_argument("--quick", action="store_true", help="coarse grids: a smoke run in seconds")
+    p.set_defaults(fn=cmd_paper)
+
+    p = sub.add_parser("margin", help="capacity margin mu and twist margin nu of one configuration (JSON)",
+                       description="Print mu (AWS with base tipping, Eq. 23) and nu (ATS, Eq. 33) as JSON.")
+    p.add_argument("--robot", default="planar_fastkit", help="robot name in scenarios/robots/ or a .toml path")
+    p.add_argument("--rho", required=True, help="base positions in m, comma-separated, e.g. 0,2.0")
+    p.add_argument("--pose", required=True, help="platform x,y,phi in m, m, rad, e.g. 1.0,1.0,0")
+    p.add_argument("--wrench", help="required wrench fx,fy,m in N, N, N m (default: the platform's weight)")
+    p.add_argument("--twist", help="required twist vx,vy,omega in m/s, m/s, rad/s (default: 0)")
+    p.add_argument("--no-tipping", action="store_true", help="ignore base equilibrium (cable limits only)")
+    p.set_defaults(fn=cmd_margin)
+
+    p = sub.add_parser("plan", help="plan a task: maps, optimal base scheme, time sets, Pareto front, plan files",
+                       description="Solve the paper's bi-objective problem (43) for a task file.")
+    p.add_argument("--task", help="task TOML (default scenarios/tasks/paper_pick_place.toml)")
+    p.add_argument("--out", default=str(ROOT / "renders" / "planner"), help="output folder")
+    p.add_argument("--quick", action="store_true", help="coarse grids")
+    p.set_defaults(fn=cmd_plan)
+
+    p = sub.add_parser("models", help="regenerate the committed MJCF models under models/",
+                       description="Write models/<robot>/ (robot XML, scene XML, README) for every model robot.")
+    p.set_defaults(fn=cmd_models)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except (UsageError, RobotFileError, FileNotFoundError) as exc:
+        print(f"mcdpr: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

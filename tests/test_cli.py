@@ -1,0 +1,32 @@
+"""The mcdpr command: JSON output and one-line errors (exit 2, no traceback)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from mcdpr_sim.cli import main
+
+
+def test_margin_json(capsys):
+    assert main(["margin", "--rho", "0,2", "--pose", "1,1,0"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["aws_status"] == "OK" and out["mu"] > 0 and out["nu"] > 0
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["margin", "--robot", "nope", "--rho", "0,2", "--pose", "1,1,0"], "unknown robot 'nope'"),
+    (["margin", "--rho", "0", "--pose", "1,1,0"], "--rho: expected 2"),
+    (["margin", "--rho", "0,2", "--pose", "1,1,zero"], "--pose: expected 3"),
+    (["margin", "--robot", "missing.toml", "--rho", "0,2", "--pose", "1,1,0"], "no such robot file"),
+])
+def test_bad_input_is_one_line(capsys, argv, needle):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and "\n" not in err and "Traceback" not in err
+
+
+def test_help_runs_as_a_command():
+    res = subprocess.run([sys.executable, "-m", "mcdpr_sim.cli", "--help"], capture_output=True, text=True)
+    assert res.returncode == 0 and "paper" in res.stdout and "margin" in res.stdout
