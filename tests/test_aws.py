@@ -171,3 +171,21 @@ def test_batched_shapes_and_broadcasting():
     assert m.mu.shape == (4, 5) and np.allclose(m.mu, m.mu[0, 0])
     one = capacity_margin(r, np.array([0.0, 2.0]), np.array([1.0, 1.0, 0.0]), np.array([0.0, 9.81, 0.0]))
     assert one.mu.shape == () and np.isclose(one.mu, m.mu[0, 0])
+
+
+from hypothesis import assume, given, settings, strategies as st  # noqa: E402
+
+_LIGHT = variant(base_mass=8.0)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(st.floats(1.6, 4.0), st.floats(0.0, 1.0), st.floats(0.3, 1.9), st.floats(-0.3, 0.3),
+       st.lists(st.floats(0.0, 45.0), min_size=4, max_size=4))
+def test_property_feasible_tensions_have_nonnegative_margin(rho2, xs, y, phi, tau):
+    """Any tensions within limits that keep both bases standing give a wrench with mu >= 0."""
+    rho = np.array([0.0, rho2])
+    pose = np.array([0.55 + xs * (rho2 - 1.1), y, phi])
+    tau = np.array(tau)
+    ts = tension_set(_LIGHT, rho, pose)
+    assume((ts.C @ tau <= ts.d).all())
+    assert capacity_margin(_LIGHT, rho, pose, ts.W @ tau).mu >= -1e-9   # boundary round-off
