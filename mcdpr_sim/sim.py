@@ -392,7 +392,14 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
             _set_platform_mass(model, data, idx, m, inertia)
             m_cur = m
         w_cmd = controller.wrench(pose, twist, p_ref, v_ref, w_ff, m, inertia)
-        sol = controller.tensions(rho, pose, w_cmd)
+        if not np.isfinite(w_cmd).all():
+            stop = Stop("instability", t, n, f"non-finite commanded wrench {w_cmd.tolist()} (reference or program)")
+            break
+        try:
+            sol = controller.tensions(rho, pose, w_cmd)
+        except ValueError as exc:                      # bad shapes only; reported, never raised
+            stop = Stop("instability", t, n, f"tension distribution failed: {exc}")
+            break
         data.ctrl[act] = sol.tau
         for j, a in drives:
             kp, kv = gains[a]
