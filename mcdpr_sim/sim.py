@@ -212,15 +212,15 @@ def check_plan(plan: dict, robot: Robot, where: str = "plan") -> dict:
     dt = np.diff(a["time"])
     for j, b in enumerate(robot.bases):
         r = a["rho"][:, j]
+        if not b.is_active and np.any(np.abs(r - b.rho) > BOUND_TOL):
+            k = int(np.flatnonzero(np.abs(r - b.rho) > BOUND_TOL)[0])
+            raise PlanError(f"{where}: passive base {b.name!r} moves in the plan (rho = {r[k]:.6g} m at k={k}, "
+                            f"fixed at {b.rho} m); a passive base holds")
         bad = np.flatnonzero((r < b.rho_min - BOUND_TOL) | (r > b.rho_max + BOUND_TOL))
         if bad.size:
             k = int(bad[0])
             raise PlanError(f"{where}: base {b.name!r} at rho = {r[k]:.6g} m at point k={k} is outside its bounds "
                             f"[{b.rho_min}, {b.rho_max}] m ({bad.size} points); plan again within the bounds")
-        if not b.is_active and np.any(np.abs(r - b.rho) > BOUND_TOL):
-            k = int(np.flatnonzero(np.abs(r - b.rho) > BOUND_TOL)[0])
-            raise PlanError(f"{where}: passive base {b.name!r} moves in the plan (rho = {r[k]:.6g} m at k={k}, "
-                            f"fixed at {b.rho} m); a passive base holds")
         dr = np.abs(np.diff(r))
         fast = np.flatnonzero(dr > b.rho_dot_max * dt + SPEED_TOL * np.maximum(dt, 1e-3))
         if fast.size:
