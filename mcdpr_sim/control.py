@@ -171,13 +171,13 @@ class PoseReference:
         if t >= self._t[-1]:
             return self.pose[-1].copy(), self._zero.copy(), self._zero.copy(), k, m
         j = max(bisect.bisect_right(self._tstart, t) - 1, 0)
-        c = self._coef[j]
         s = t - self._tstart[j]
         s2, s3 = s * s, s * s * s
-        p = c[0] + s * c[1] + s2 * c[2] + s3 * c[3] + s3 * s * c[4] + s3 * s2 * c[5]
-        v = c[1] + 2 * s * c[2] + 3 * s2 * c[3] + 4 * s3 * c[4] + 5 * s3 * s * c[5]
-        a = 2 * c[2] + 6 * s * c[3] + 12 * s2 * c[4] + 20 * s3 * c[5]
-        return p, v, a, k, m
+        B = np.array([[1.0, s, s2, s3, s3 * s, s3 * s2],
+                      [0.0, 1.0, 2 * s, 3 * s2, 4 * s3, 5 * s3 * s],
+                      [0.0, 0.0, 2.0, 6 * s, 12 * s2, 20 * s3]])
+        pva = B @ self._coef[j]                     # rows: pose, velocity, acceleration
+        return pva[0], pva[1], pva[2], k, m
 
 
 def _hermite5(p0, v0, a0, p1, v1, a1, h) -> np.ndarray:
