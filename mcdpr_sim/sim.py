@@ -74,7 +74,8 @@ from .robot import Robot
 from .statics import tipping_moments
 from .tension import Mode, row_names
 
-from planners.export import PlanFileError, check_robot, load_plan, robot_fingerprint  # noqa: E402  (plan format)
+# The plan file format belongs to the planner (planners/export.py): read it with its own loader.
+from planners.export import PlanFileError, check_robot, load_plan, robot_fingerprint
 
 LOG_SCHEMA = "mcdpr-sim/log"
 LOG_VERSION = 1
