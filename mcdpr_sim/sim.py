@@ -32,6 +32,7 @@ point           (N,)      path point index (last point with time <= t; -1 scenar
 pose, pose_ref  (N, 3)    m, m, rad (measured, reference)
 twist, twist_ref (N, 3)   m/s, m/s, rad/s
 rho, rho_ref    (N, p)    m; rho_dot (N, p) m/s; tilt (N, p) rad (CCW)
+qpos            (N, nq)   MuJoCo qpos at t (replays: ``replay``, ``render``)
 tau             (N, q)    N, applied by the motors; length (N, q) m
 foot_force      (N, F)    N normal; foot_clearance (N, F) m (mj_geomDistance)
 w_ff, w_cmd     (N, 3)    N, N, N m: required (feedforward) and commanded wrench
@@ -355,7 +356,7 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
         ("time", ()), ("pose", (3,)), ("pose_ref", (3,)), ("twist", (3,)), ("twist_ref", (3,)),
         ("rho", (p,)), ("rho_dot", (p,)), ("rho_ref", (p,)), ("tilt", (p,)), ("tau", (q,)), ("length", (q,)),
         ("foot_force", (F,)), ("foot_clearance", (F,)), ("w_ff", (3,)), ("w_cmd", (3,)), ("w_dist", (3,)),
-        ("residual", ()))}
+        ("residual", ()), ("qpos", (model.nq,)))}
     L["point"] = np.full(n_steps, -1, np.int32)
     L["status"] = np.zeros(n_steps, np.int8)
     L["active"] = np.zeros((n_steps, m_rows), bool)
@@ -383,6 +384,7 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
             stop = Stop("instability", t, n, f"diverging state: |qvel| = {vmax:.3g} > {opts.max_speed}")
             break
         pose, twist = qpos[pq].copy(), qvel[pv].copy()
+        L["qpos"][n] = qpos                            # MuJoCo state at t, for replays (render)
         rho, rho_dot, tilt = qpos[bx].copy(), qvel[bv].copy(), qpos[bt].copy()
         if np.abs(tilt).max() > opts.stop_tilt_rad:
             stop = Stop("fallen", t, n, f"base tilt {tilt.tolist()} rad beyond {opts.stop_tilt_rad} rad")
