@@ -3,6 +3,9 @@
     mcdpr paper     the paper case end to end, outputs under renders/
     mcdpr margin    capacity and twist margins of one configuration (JSON)
     mcdpr plan      plan a task (efficiency maps, DP, time sets, Pareto, plans)
+    mcdpr simulate  run a plan in MuJoCo under the closed-loop controller (log + JSON)
+    mcdpr render    MP4 video (and a PNG still) of a simulation log
+    mcdpr validate  predicted margins against simulated events: campaign and report
     mcdpr models    regenerate the committed MJCF models under models/
 
 Errors in the inputs print one line with the fix and exit with status 2.
@@ -73,6 +76,57 @@ def cmd_plan(a) -> int:
     return planners_main(argv)
 
 
+def cmd_simulate(a) -> int:
+    from .events import Cause
+    from .replay import render_run
+    from .sim import run_plan
+
+    robot = resolve_robot(a.robot)
+    if not Path(a.plan).is_file():
+        raise UsageError(f"no such plan file {a.plan!r}; make one with `mcdpr plan` (renders/planner/plans/P1.json)")
+    out = Path(a.out)
+    res = run_plan(robot, a.plan, out=out)
+    err = res.tracking_error()
+    summary = {"log": str(res.path), "stop": res.stop.reason, "steps": int(len(res.log["time"])),
+               "tracking_error_max_m": float(err.max()) if err.size else None,
+               "mu_min_measured": float(res.log["mu"].min()) if res.log["mu"].size else None,
+               "events": [e.to_dict() for e in res.events],
+               "real_time_factor": float(res.log["time"][-1] - res.log["time"][0]) / res.timings["loop_s"]}
+    if a.video:
+        summary["video"] = str(render_run(robot, res.log, res.events, a.video, backend=a.gl).path)
+    print(json.dumps(summary, indent=2))
+    return 1 if any(e.cause == Cause.INSTABILITY for e in res.events) else 0
+
+
+def cmd_render(a) -> int:
+    from .events import Event
+    from .replay import render_run
+    from .sim import read_log
+
+    robot = resolve_robot(a.robot)
+    if not Path(a.log).is_file():
+        raise UsageError(f"no such log file {a.log!r}; make one with `mcdpr simulate PLAN --out LOG.npz`")
+    try:
+        header, log = read_log(a.log)
+    except (ValueError, OSError) as exc:
+        raise UsageError(f"{a.log}: not a simulation log written by `mcdpr simulate` (.npz): "
+                         f"{type(exc).__name__}") from None
+    events = [Event.from_dict(e) for e in header["events"]]
+    out = Path(a.out) if a.out else Path(a.log).with_suffix(".mp4")
+    res = render_run(robot, log, events, out, still=out.with_suffix(".png"), backend=a.gl, progress=True)
+    print(json.dumps({"video": str(res.path), "still": str(out.with_suffix(".png")), "backend": res.backend,
+                      "frames": res.n_frames}, indent=2))
+    return 0
+
+
+def cmd_validate(a) -> int:
+    from .validation import run_campaign
+
+    summary = run_campaign(Path(a.out), quick=a.quick, workers=a.workers, progress=True)
+    print(json.dumps(summary, indent=2, default=str))
+    return 0
+
+
 def cmd_models(a) -> int:
     from .mjcf import main as mjcf_main
 
@@ -82,7 +136,7 @@ def cmd_models(a) -> int:
 def cmd_paper(a) -> int:
     from .paper import run_paper
 
-    run_paper(Path(a.out), quick=a.quick)
+    run_paper(Path(a.out), quick=a.quick, render=not a.no_render, validate=not a.no_validate)
     return 0
 
 
@@ -95,6 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "the selected Pareto plans and a summary under OUT.")
     p.add_argument("--out", default=str(ROOT / "renders"), help="output folder (default renders/)")
     p.add_argument("--quick", action="store_true", help="coarse grids: a smoke run in seconds")
+    p.add_argument("--no-render", action="store_true", help="skip the videos")
+    p.add_argument("--no-validate", action="store_true", help="skip the validation campaign")
     p.set_defaults(fn=cmd_paper)
 
     p = sub.add_parser("margin", help="capacity margin mu and twist margin nu of one configuration (JSON)",
@@ -114,6 +170,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="coarse grids")
     p.set_defaults(fn=cmd_plan)
 
+    p = sub.add_parser("simulate", help="run a plan file in MuJoCo under the closed-loop controller",
+                       description="Simulate a plan (from `mcdpr plan`) at 1 kHz; write the log (.npz) and print "
+                                   "a JSON summary: events, tracking error, mu at the measured state.")
+    p.add_argument("plan", help="plan file (JSON), e.g. renders/planner/plans/P1.json")
+    p.add_argument("--robot", default="planar_fastkit", help="robot name or .toml (must match the plan)")
+    p.add_argument("--out", default=str(ROOT / "renders" / "sim" / "run.npz"), help="log file (.npz)")
+    p.add_argument("--video", help="also render an MP4 here")
+    p.add_argument("--gl", choices=["egl", "osmesa", "auto"], help="off-screen GL backend (default $MUJOCO_GL, then auto)")
+    p.set_defaults(fn=cmd_simulate)
+
+    p = sub.add_parser("render", help="MP4 video and PNG still of a simulation log",
+                       description="Replay a log: cables coloured by tension, margins and events overlaid.")
+    p.add_argument("log", help="simulation log (.npz) from `mcdpr simulate`")
+    p.add_argument("--robot", default="planar_fastkit", help="robot name or .toml of the run")
+    p.add_argument("--out", help="video path (default: the log path with .mp4)")
+    p.add_argument("--gl", choices=["egl", "osmesa", "auto"], help="off-screen GL backend (default $MUJOCO_GL, then auto)")
+    p.set_defaults(fn=cmd_render)
+
+    p = sub.add_parser("validate", help="validation campaign: predicted margins vs simulated events, report",
+                       description="Static boundary and trajectory campaigns over several robots; parallel, "
+                                   "restartable; report under OUT.")
+    p.add_argument("--out", default=str(ROOT / "renders" / "validation"), help="output folder")
+    p.add_argument("--quick", action="store_true", help="a representative subset (about a minute)")
+    p.add_argument("--workers", type=int, help="processes (default: all cores)")
+    p.set_defaults(fn=cmd_validate)
+
     p = sub.add_parser("models", help="regenerate the committed MJCF models under models/",
                        description="Write models/<robot>/ (robot XML, scene XML, README) for every model robot.")
     p.set_defaults(fn=cmd_models)
@@ -124,7 +206,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.fn(args)
-    except (UsageError, RobotFileError, FileNotFoundError) as exc:
+    except (UsageError, RobotFileError, FileNotFoundError, ValueError) as exc:
+        # ValueError: our input errors (PlanError, TaskFileError, ModelBuildError, RenderBackendError's kin)
+        print(f"mcdpr: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:            # e.g. no off-screen GL backend: the message names the package
         print(f"mcdpr: error: {exc}", file=sys.stderr)
         return 2
 

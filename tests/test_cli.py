@@ -30,3 +30,15 @@ def test_bad_input_is_one_line(capsys, argv, needle):
 def test_help_runs_as_a_command():
     res = subprocess.run([sys.executable, "-m", "mcdpr_sim.cli", "--help"], capture_output=True, text=True)
     assert res.returncode == 0 and "paper" in res.stdout and "margin" in res.stdout
+
+
+def test_simulate_and_render_bad_files(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"schema": 1}')
+    assert main(["simulate", str(bad), "--out", str(tmp_path / "x.npz")]) == 2
+    assert "not a plan file" in capsys.readouterr().err
+    assert not (tmp_path / "x.npz").exists()                    # nothing half-written
+    assert main(["simulate", str(tmp_path / "none.json")]) == 2
+    assert "no such plan file" in capsys.readouterr().err
+    assert main(["render", str(bad)]) == 2
+    assert "not a simulation log" in capsys.readouterr().err
