@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .gl import check_requested_backend
 from .robot import ROBOTS_DIR, RobotFileError, load_robot
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -205,6 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        check_requested_backend()           # before anything imports mujoco
         return args.fn(args)
     except (UsageError, RobotFileError, FileNotFoundError, ValueError) as exc:
         # ValueError: our input errors (PlanError, TaskFileError, ModelBuildError, RenderBackendError's kin)

@@ -64,19 +64,11 @@ import mujoco
 import numpy as np
 
 from . import frames
+from .gl import BACKENDS, SYSTEM_PACKAGES, install_hint, missing_libraries  # noqa: F401 (re-exported)
 from .mjcf import model_index
 from .robot import Robot
 
 # --------------------------------------------------------------------------- constants
-
-#: Off-screen GL backends, in the order ``auto`` tries them.
-BACKENDS = ("egl", "osmesa")
-
-#: Debian/Ubuntu packages each backend needs at run time.
-SYSTEM_PACKAGES = {
-    "egl": ("libegl1", "libegl-mesa0", "libgl1-mesa-dri"),
-    "osmesa": ("libosmesa6",),
-}
 
 #: Colormap (matplotlib name) of the cable tension, from tau_min to tau_max; only its
 #: upper ``TENSION_CMAP_RANGE`` is used so that tau_min stays visible on the dark scene.
@@ -112,34 +104,6 @@ class RenderBackendError(RuntimeError):
 
 class _BackendUnavailable(Exception):
     """One backend could not start (internal; collected into RenderBackendError)."""
-
-
-#: Shared libraries each backend loads (any one of each group).
-_LIBRARIES = {
-    "egl": (("libEGL.so.1", "libEGL.so"), ("libGL.so.1", "libOpenGL.so.0", "libGL.so")),
-    "osmesa": (("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"),),
-}
-
-
-def missing_libraries(backend: str) -> list[str]:
-    """The shared libraries of ``backend`` that cannot be loaded here ([] when all load)."""
-    import ctypes
-    out = []
-    for group in _LIBRARIES[backend]:
-        for name in group:
-            try:
-                ctypes.CDLL(name)
-                break
-            except OSError:
-                continue
-        else:
-            out.append(group[0])
-    return out
-
-
-def install_hint(backend: str) -> str:
-    """The fix for a missing backend, e.g. ``apt-get install -y libosmesa6``."""
-    return "apt-get install -y " + " ".join(SYSTEM_PACKAGES[backend])
 
 
 def _unavailable_message(backend: str, detail: str) -> str:

@@ -42,3 +42,21 @@ def test_simulate_and_render_bad_files(tmp_path, capsys):
     assert "no such plan file" in capsys.readouterr().err
     assert main(["render", str(bad)]) == 2
     assert "not a simulation log" in capsys.readouterr().err
+
+
+def test_missing_gl_backend_names_the_package(tmp_path):
+    """MUJOCO_GL=osmesa with libOSMesa unloadable: one line with the apt-get fix, before mujoco imports."""
+    import os
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(
+        "import ctypes\n_real = ctypes.CDLL.__init__\n"
+        "def _init(self, name, *a, **k):\n"
+        "    if name and 'OSMesa' in str(name):\n        raise OSError(name + ': cannot open shared object file')\n"
+        "    _real(self, name, *a, **k)\n"
+        "ctypes.CDLL.__init__ = _init\n")
+    env = {**os.environ, "MUJOCO_GL": "osmesa", "PYTHONPATH": str(site)}
+    res = subprocess.run([sys.executable, "-m", "mcdpr_sim.cli", "margin", "--rho", "0,2", "--pose", "1,1,0"],
+                         capture_output=True, text=True, env=env)
+    assert res.returncode == 2, res.stderr
+    assert "apt-get install -y libosmesa6" in res.stderr and "Traceback" not in res.stderr
