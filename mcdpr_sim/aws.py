@@ -12,6 +12,9 @@ lower bound, so configurations whose margin is not positive get an exact pass:
 vertices of the tension polytope (a product of one small polygon per base,
 because a base's tipping rows involve only its own cables) are mapped by W and
 only half-spaces whose plane holds three non-collinear vertices are kept.
+The inner loops (lifted rows, the margin over all pairs, the exterior facet
+search, vertex enumeration) are compiled (``_kernels``); the arrays around them
+stay numpy. ``benchmarks/bench_aws.py`` measures it against the generic projection.
 
 Units: wrench rows are (f_x N, f_y N, m N m); margins mix N and N m as in the paper.
 
