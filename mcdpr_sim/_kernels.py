@@ -355,3 +355,166 @@ def eliminate_scalar(A, b, d, pairs):  # pragma: no cover - compiled
                 N[n, r, c] = x[c] / nrm
             o[n, r] = off / nrm
     return N, o, infeasible
+
+
+@numba.njit(cache=True)
+def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, contact_x, cog_x, weight,
+                       tau_min, tau_max, tipping, min_length, singular_tol, parallel_tol, active_tol,
+                       out):  # pragma: no cover - compiled
+    """One 4-cable distribution, feasible case (``tension.tension_problem`` + ``_closed_form_fast``).
+
+    rho (p,), pose (3,), w (3,), ref (4,); robot constants as in ``RobotArrays``
+    (cog_x (p,) = cog_local[:, 0], weight (p,) = base_mass * gravity); tipping: add
+    the 2p unit tipping rows (``aws.tension_set``). Geometry, W, C, d and the
+    closed form are computed in the same order of operations as the numpy
+    functions. Writes out = [tau (4), W tau (3), d - C tau (m)] and returns
+    (ok, residual |W tau - w|, violation, bitmask of the rows with slack <= active_tol).
+    ok is False (out undefined) for a non-finite input, a zero-length cable, a
+    singular W, a row parallel to the solution line with a negative offset or an
+    empty lambda interval: the caller then takes the numpy path (tolerant interval,
+    fallback).
+    """
+    p = rho.shape[0]
+    fin = 0.0
+    for v in (rho, pose, w, ref):
+        for i in range(v.shape[0]):
+            fin += v[i] * 0.0
+    if fin != 0.0:                               # NaN (from a NaN or an inf) somewhere
+        return False, 0.0, 0.0, 0
+    t = 2 * p if tipping else 0
+    m = 8 + t
+    W = np.empty((3, 4))
+    ex0 = np.empty(4)
+    ex1 = np.empty(4)
+    u0 = np.empty(4)
+    u1 = np.empty(4)
+    c = np.cos(pose[2])
+    s = np.sin(pose[2])
+    degenerate = False
+    for i in range(4):                           # geometry.cable_geometry, wrench_matrix_from
+        a0, a1 = attach_local[i, 0], attach_local[i, 1]
+        r0 = c * a0 + (-s) * a1
+        r1 = s * a0 + c * a1
+        ex0[i] = exit_local[i, 0] + rho[cable_base[i]]
+        ex1[i] = exit_local[i, 1]
+        v0 = ex0[i] - (pose[0] + r0)
+        v1 = ex1[i] - (pose[1] + r1)
+        length = math.sqrt(v0 * v0 + v1 * v1)
+        if length < min_length:
+            degenerate = True
+            length = 1.0
+        u0[i] = v0 / length
+        u1[i] = v1 / length
+        W[0, i] = u0[i]
+        W[1, i] = u1[i]
+        W[2, i] = r0 * u1[i] - r1 * u0[i]
+    if degenerate:
+        return False, 0.0, 0.0, 0
+    G = np.zeros((t, 4))
+    h = np.empty(t)
+    if tipping:                                  # statics.tipping_halfspaces_from, unit rows
+        for j in range(p):
+            cl = rho[j] + contact_x[j, 0]
+            cr = rho[j] + contact_x[j, 1]
+            gx = rho[j] + cog_x[j]
+            h[2 * j] = -(-(gx - cl) * weight[j])
+            h[2 * j + 1] = -(gx - cr) * weight[j]
+            for i in range(4):
+                if cable_base[i] == j:
+                    G[2 * j, i] = (cl - ex0[i]) * u1[i] - (-ex1[i]) * u0[i]
+                    G[2 * j + 1, i] = -((cr - ex0[i]) * u1[i] - (-ex1[i]) * u0[i])
+        for r in range(t):
+            nr = 0.0
+            for i in range(4):
+                nr += G[r, i] * G[r, i]
+            nr = math.sqrt(nr)
+            sc = 1.0 / (nr if nr > 0 else 1.0)
+            for i in range(4):
+                G[r, i] = G[r, i] * sc
+            h[r] = h[r] * sc
+    # Closed form (tension._closed_form_fast): kernel by cofactors, particular solution by Cramer.
+    kk = np.empty(4)
+    kk[0] = _det3(W[0, 1], W[1, 1], W[2, 1], W[0, 2], W[1, 2], W[2, 2], W[0, 3], W[1, 3], W[2, 3])
+    kk[1] = -_det3(W[0, 0], W[1, 0], W[2, 0], W[0, 2], W[1, 2], W[2, 2], W[0, 3], W[1, 3], W[2, 3])
+    kk[2] = _det3(W[0, 0], W[1, 0], W[2, 0], W[0, 1], W[1, 1], W[2, 1], W[0, 3], W[1, 3], W[2, 3])
+    kk[3] = -_det3(W[0, 0], W[1, 0], W[2, 0], W[0, 1], W[1, 1], W[2, 1], W[0, 2], W[1, 2], W[2, 2])
+    nk = math.sqrt(kk[0] * kk[0] + kk[1] * kk[1] + kk[2] * kk[2] + kk[3] * kk[3])
+    fro = 0.0
+    for i in range(4):
+        for r in range(3):
+            fro += W[r, i] * W[r, i]
+    fro = math.sqrt(fro)
+    if nk <= singular_tol * max(fro, 1e-300) ** 3:
+        return False, 0.0, 0.0, 0
+    i0 = 0
+    for i in range(1, 4):
+        if abs(kk[i]) > abs(kk[i0]):
+            i0 = i
+    cols = np.empty(3, np.int64)
+    n = 0
+    for i in range(4):
+        if i != i0:
+            cols[n] = i
+            n += 1
+    M = np.empty((3, 3))                         # M[c] = column cols[c] of W
+    for a in range(3):
+        for r in range(3):
+            M[a, r] = W[r, cols[a]]
+    det = _det3(M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], M[2, 0], M[2, 1], M[2, 2])
+    x0 = _det3(w[0], w[1], w[2], M[1, 0], M[1, 1], M[1, 2], M[2, 0], M[2, 1], M[2, 2]) / det
+    x1 = _det3(M[0, 0], M[0, 1], M[0, 2], w[0], w[1], w[2], M[2, 0], M[2, 1], M[2, 2]) / det
+    x2 = _det3(M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], w[0], w[1], w[2]) / det
+    tau0 = np.zeros(4)
+    tau0[cols[0]], tau0[cols[1]], tau0[cols[2]] = x0, x1, x2
+    k = np.empty(4)
+    for i in range(4):
+        k[i] = kk[i] / nk
+    lo, hi = -np.inf, np.inf
+    for r in range(8 + t):
+        if r < 4:
+            a, b = k[r], tau_max[r] - tau0[r]
+        elif r < 8:
+            a, b = -k[r - 4], -tau_min[r - 4] + tau0[r - 4]
+        else:
+            g = G[r - 8]
+            a = g[0] * k[0] + g[1] * k[1] + g[2] * k[2] + g[3] * k[3]
+            b = h[r - 8] - (g[0] * tau0[0] + g[1] * tau0[1] + g[2] * tau0[2] + g[3] * tau0[3])
+        if a > parallel_tol:
+            hi = min(hi, b / a)
+        elif a < -parallel_tol:
+            lo = max(lo, b / a)
+        elif b < 0.0:
+            return False, 0.0, 0.0, 0
+    if not lo <= hi:
+        return False, 0.0, 0.0, 0
+    lam = 0.0
+    for i in range(4):
+        lam += k[i] * (ref[i] - tau0[i])
+    lam = min(max(lam, lo), hi)
+    for i in range(4):
+        out[i] = tau0[i] + lam * k[i]
+    # tension._finish: W tau, d - C tau, residual, violation, active rows.
+    e2 = 0.0
+    for r in range(3):
+        acc = 0.0
+        for i in range(4):
+            acc += W[r, i] * out[i]
+        out[4 + r] = acc
+        e2 += (acc - w[r]) * (acc - w[r])
+    smin = np.inf
+    mask = 0
+    for r in range(m):
+        if r < 4:
+            sl = tau_max[r] - out[r]
+        elif r < 8:
+            sl = -tau_min[r - 4] + out[r - 4]
+        else:
+            acc = 0.0
+            for i in range(4):
+                acc += G[r - 8, i] * out[i]
+            sl = h[r - 8] - acc
+        out[7 + r] = sl
+        smin = min(smin, sl)
+        if sl <= active_tol:
+            mask |= 1 << r
+    return True, math.sqrt(e2), max(0.0, -smin), mask

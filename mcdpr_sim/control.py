@@ -62,7 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .robot import Robot
-from .tension import Mode, TensionSolution, distribute
+from .tension import Mode, TensionSolution, distribute, fast_distributor
 
 # --------------------------------------------------------------------------- gains
 
@@ -273,6 +273,8 @@ class Controller:
         self.kd = config.gains.kd
         self.tau_ref = None if config.tau_ref is None else np.asarray(config.tau_ref, float)
         self.gravity = float(robot.gravity)
+        # 4 cables: the compiled scalar closed form (same result as distribute, microseconds).
+        self._fast = fast_distributor(robot, self.mode) if robot.n_cables == 4 else None
 
     def wrench(self, pose, twist, pose_ref, twist_ref, w_ff, mass: float, inertia: float) -> np.ndarray:
         """Commanded wrench (3,) = w_ff + diag(m, m, I) (Kp e + Kd e'), e = reference - measured."""
@@ -283,4 +285,6 @@ class Controller:
 
     def tensions(self, rho, pose, w_cmd) -> TensionSolution:
         """Tensions for w_cmd at the measured configuration; the closest feasible ones if infeasible."""
+        if self._fast is not None:
+            return self._fast(rho, pose, w_cmd, self.tau_ref)
         return distribute(self.robot, rho, pose, w_cmd, mode=self.mode, tau_ref=self.tau_ref)

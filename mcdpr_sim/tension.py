@@ -574,13 +574,92 @@ def solve_qp(problem: TensionProblem, w: np.ndarray) -> TensionSolution | Tensio
 # --------------------------------------------------------------------------- convenience
 
 
+class FastDistributor:
+    """Compiled scalar path of ``distribute`` for one 4-cable robot and mode (control loops).
+
+    ``__call__(rho (p,), pose (3,), w (3,), tau_ref (4,) or None)`` returns the same
+    TensionSolution as ``solve_closed_form(tension_problem(...), w)`` (to round-off,
+    tested to 1e-9 N) in a few microseconds: geometry, W, the unit tipping rows and
+    the closed form in one numba kernel (``_kernels.closed_form_config``). Where that
+    kernel declines (a zero-length cable, singular W, an empty lambda interval: the
+    tolerant interval and the fallback), and for inputs of other shapes or non-finite
+    inputs, it calls the numpy path, so the answer is always that of the closed form.
+    """
+
+    def __init__(self, robot: Robot, mode: Mode = Mode.TIPPING):
+        from . import _kernels
+        from .geometry import MIN_CABLE_LENGTH
+
+        if robot.n_cables != 4:
+            raise ValueError(f"the closed form needs 4 cables, the robot has {robot.n_cables}")
+        self.robot = robot
+        self.mode = Mode(mode)
+        a = robot.arrays
+        self._kernel = _kernels.closed_form_config
+        self._p = robot.n_bases
+        self.names = row_names(robot, self.mode)
+        self._m = len(self.names)
+        self._ref = np.ascontiguousarray(0.5 * (a.tau_min + a.tau_max), dtype=float)
+        c = np.ascontiguousarray
+        self._consts = (c(a.exit_local, dtype=float), c(a.attach_local, dtype=float),
+                        c(a.cable_base, dtype=np.int64), c(a.contact_x, dtype=float),
+                        c(a.cog_local[:, 0], dtype=float), c(a.base_mass * a.gravity, dtype=float),
+                        c(a.tau_min, dtype=float), c(a.tau_max, dtype=float), self.mode is Mode.TIPPING,
+                        float(MIN_CABLE_LENGTH), float(_SINGULAR_TOL), float(PARALLEL_TOL), float(ACTIVE_TOL))
+        self._active = {0: ()}
+
+    def _names_of(self, mask: int) -> tuple[str, ...]:
+        act = self._active.get(mask)
+        if act is None:
+            act = self._active[mask] = tuple(n for i, n in enumerate(self.names) if mask >> i & 1)
+        return act
+
+    def __call__(self, rho, pose, w, tau_ref=None) -> TensionSolution:
+        try:
+            rho_, pose_, w_ = np.asarray(rho, float), np.asarray(pose, float), np.asarray(w, float)
+            ref = self._ref if tau_ref is None else np.asarray(tau_ref, float)
+        except (TypeError, ValueError):              # the numpy path says what is wrong
+            return solve_closed_form(tension_problem(self.robot, rho, pose, self.mode, tau_ref), w)
+        rho, pose, w = rho_, pose_, w_
+        if rho.shape == (self._p,) and pose.shape == (3,) and w.shape == (3,) and ref.shape == (4,):
+            out = np.empty(7 + self._m)
+            ok, res, viol, mask = self._kernel(np.ascontiguousarray(rho), np.ascontiguousarray(pose),
+                                               np.ascontiguousarray(w), np.ascontiguousarray(ref),
+                                               *self._consts, out)
+            if ok:
+                # = TensionSolution(status=..., ...), without the frozen dataclass's per-field setattr.
+                sol = object.__new__(TensionSolution)
+                sol.__dict__.update(status=Status.FEASIBLE, tau=out[:4], wrench=out[4:7], residual=res,
+                                    violation=viol, slack=out[7:], active=self._names_of(mask),
+                                    solver="closed_form")
+                return sol
+        return solve_closed_form(tension_problem(self.robot, rho, pose, self.mode, tau_ref), w)
+
+
+_FAST: dict = {}
+
+
+def fast_distributor(robot: Robot, mode: Mode = Mode.TIPPING) -> FastDistributor:
+    """The FastDistributor of (robot, mode), built once (keyed by the robot's arrays)."""
+    key = (id(robot), Mode(mode))
+    hit = _FAST.get(key)
+    if hit is None or hit[0] is not robot:
+        if len(_FAST) > 64:
+            _FAST.clear()
+        hit = _FAST[key] = (robot, FastDistributor(robot, mode))
+    return hit[1]
+
+
 def distribute(robot: Robot, rho: np.ndarray, pose: np.ndarray, w: np.ndarray, *, mode: Mode = Mode.TIPPING,
                solver: str = "closed_form", tau_ref: np.ndarray | None = None) -> TensionSolution | TensionBatch:
     """Tensions for wrench w (..., 3) at (rho (..., p), pose (..., 3)); see the module doc.
 
-    solver : "closed_form" (q = 4 only) or "qp".
+    solver : "closed_form" (q = 4 only) or "qp". One configuration of a 4-cable robot
+    takes the compiled path (``FastDistributor``, same result).
     """
     solvers = {"closed_form": solve_closed_form, "qp": solve_qp}
     if solver not in solvers:
         raise ValueError(f"unknown solver {solver!r}; use one of {sorted(solvers)}")
+    if solver == "closed_form" and robot.n_cables == 4 and np.ndim(rho) == 1 and np.ndim(pose) == 1:
+        return fast_distributor(robot, mode)(rho, pose, w, tau_ref)
     return solvers[solver](tension_problem(robot, rho, pose, mode, tau_ref), w)

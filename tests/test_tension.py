@@ -9,7 +9,7 @@ import pytest
 from mcdpr_sim.aws import capacity_margin
 from mcdpr_sim.robot import default_robot
 from mcdpr_sim.statics import tipping_moments
-from mcdpr_sim.tension import (FEAS_TOL, Mode, Status, distribute, solve_closed_form, solve_qp,
+from mcdpr_sim.tension import (ACTIVE_TOL, FEAS_TOL, Mode, Status, distribute, solve_closed_form, solve_qp,
                                tension_problem)
 from support import sample_configs, sample_wrenches, variant
 
@@ -260,3 +260,71 @@ def test_deterministic():
     a = distribute(robot, rho, pose, w)
     b = distribute(robot, rho, pose, w)
     assert np.array_equal(a.tau, b.tau) and np.array_equal(a.status, b.status)
+
+
+N_FAST = 2000       # per robot and mode: compiled scalar path vs the batched closed form
+
+
+@pytest.mark.parametrize("mode", list(Mode))
+@pytest.mark.parametrize("name", ROBOTS)
+def test_compiled_scalar_path_equals_batched_closed_form(name, mode):
+    """distribute / FastDistributor on one configuration (the control loop's path) vs the
+    batched numpy closed form: same status, tensions to 1e-9 N, same wrench, slack, rows."""
+    from mcdpr_sim import _kernels
+    from mcdpr_sim.tension import FastDistributor
+
+    robot = ROBOTS[name]()
+    rng = np.random.default_rng(11)
+    half = N_FAST // 2
+    rho_f, pose_f, _, w_f = _feasible_requests(robot, rng, half, mode)      # feasible by construction
+    rho_m, pose_m = sample_configs(rng, half)                               # a mix, many infeasible
+    w_m = sample_wrenches(rng, half, 0.4 if name == "light" else 1.0)
+    rho, pose, w = (np.concatenate(x) for x in ((rho_f, rho_m), (pose_f, pose_m), (w_f, w_m)))
+    refs = [None, rng.uniform(robot.arrays.tau_min, robot.arrays.tau_max)]
+    fast = FastDistributor(robot, mode)
+    for ref in refs:
+        prob = tension_problem(robot, rho, pose, mode, ref)
+        batch = solve_closed_form(prob, w)
+        assert 0.1 < (batch.status == Status.INFEASIBLE).mean() < 0.8      # both cases are exercised
+        compiled = 0
+        for i in range(len(w)):
+            one = fast(rho[i], pose[i], w[i], ref) if i % 2 else distribute(robot, rho[i], pose[i], w[i],
+                                                                             mode=mode, tau_ref=ref)
+            assert one.status == batch.status[i], i
+            assert np.abs(one.tau - batch.tau[i]).max() <= 1e-9, (i, one.tau, batch.tau[i])
+            assert np.abs(one.wrench - batch.wrench[i]).max() <= 1e-9
+            assert np.abs(one.slack - batch.slack[i]).max() <= 1e-9
+            assert abs(one.residual - batch.residual[i]) <= 1e-9
+            assert abs(one.violation - batch.violation[i]) <= 1e-9
+            near = np.abs(batch.slack[i] - ACTIVE_TOL) <= 1e-9             # a row at the reporting tolerance
+            same = np.array([n in one.active for n in prob.names]) == batch.active_mask[i]
+            assert (same | near).all(), (i, one.active)
+            assert one.solver == "closed_form"
+            ok = _kernels.closed_form_config(rho[i], pose[i], w[i], fast._ref if ref is None else ref,
+                                             *fast._consts, np.empty(7 + len(prob.names)))[0]
+            compiled += ok
+            assert not ok or batch.status[i] == Status.FEASIBLE             # it declines every other case
+        # Every feasible request but those within round-off of an empty interval is compiled.
+        assert compiled >= (batch.status == Status.FEASIBLE).sum() - 2
+
+
+def test_compiled_scalar_path_defers_odd_inputs_to_the_numpy_path():
+    robot = default_robot()
+    rho, pose, w = np.array([0.0, 2.0]), np.array([1.0, 1.0, 0.0]), np.array([0.0, 9.81, 0.0])
+    ref = distribute(robot, rho, pose, w)
+    assert ref.status == Status.FEASIBLE
+    # Lists, integer arrays and non-contiguous views give the same answer.
+    for r, p in (([0, 2], [1, 1, 0]), (np.array([[0.0, 9.0], [2.0, 9.0]])[:, 0], pose)):
+        assert np.array_equal(distribute(robot, r, p, w).tau, ref.tau)
+    # A zero-length cable, non-finite or mis-shaped inputs: the numpy path's answer or error.
+    a = distribute(robot, [0.0, 2.0], [0.5, 2.1, 0.0], w)
+    b = solve_closed_form(tension_problem(robot, [0.0, 2.0], [0.5, 2.1, 0.0]), w)
+    assert a.status == b.status == Status.DEGENERATE_CABLE and np.array_equal(a.tau, b.tau)
+    with pytest.raises(ValueError, match="NaN"):
+        distribute(robot, rho, pose, [0.0, np.inf, 0.0])
+    with pytest.raises(ValueError, match="rho"):
+        distribute(robot, [0.0, 2.0, 3.0], pose, w)
+    with pytest.raises(ValueError, match="tau_ref"):
+        distribute(robot, rho, pose, w, tau_ref=[1.0, 2.0])
+    with pytest.raises(ValueError, match="wrench"):
+        distribute(robot, rho, pose, [0.0, 9.81])
