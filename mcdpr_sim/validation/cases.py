@@ -1,0 +1,190 @@
+"""Validation cases: what is simulated, as plain frozen data with a stable hash.
+
+A **static case** holds one configuration (rho, pose) of one robot braked in place
+and ramps the required wrench along a ray w0 + s d from the platform's weight
+wrench w0 = [0, m g, 0] (inside the AWS) past the analytic boundary. Its mode is
+the controller's tension mode:
+
+* ``"tipping"``: the distribution respects the cable limits and the base tipping
+  half-spaces, so the controller reports the AWS facet it hits (slack, saturation,
+  or a base's tipping face);
+* ``"classic"``: cable limits only (tensions nearest tau_min), so a light base
+  physically tips in MuJoCo.
+
+A **trajectory case** runs a plan file (``planners.export``) of the default robot.
+
+Configurations are drawn with ``np.random.default_rng(seed)`` (``sample_static_cases``)
+away from singular poses: the platform's corners stay 0.15 m off the exit lines, the
+platform 0.25 m above the ground and 0.2 m below the lowest upper exit, and the weight
+wrench must be inside the AWS by ``MIN_START_MARGIN``. Directions are uniform on the
+unit sphere of (F_x, F_y, M_z / L) with L = ``MOMENT_ARM`` (0.15 m, the platform's
+half width): d = (u_x, u_y, L u_z), so force and moment facets are both hit.
+
+``case_key`` hashes a case's inputs with the code version (``code_version``: the
+source of the analytic and simulation modules and of this package's case runners),
+the robot file and the MuJoCo version: a cached result is reused only when all
+of them are unchanged.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mcdpr_sim import mjcf
+from mcdpr_sim.aws import capacity_margin
+from mcdpr_sim.robot import ROBOTS_DIR, Robot, load_robot
+
+#: Robots of the static campaign and the modes run on each (DESIGN.md: tipping binds only
+#: on the light bases; the tension floor robot has tau_min = 5 N).
+GROUPS: tuple[tuple[str, str], ...] = (
+    ("planar_fastkit", "tipping"),
+    ("tension_floor", "tipping"),
+    ("light_bases", "tipping"),
+    ("light_bases", "classic"),
+    ("asymmetric", "tipping"),
+    ("asymmetric", "classic"),
+)
+#: m, lever arm that scales the moment axis of the direction sphere.
+MOMENT_ARM = 0.15
+#: N (mixed N, N m), the weight wrench must be at least this far inside the AWS.
+MIN_START_MARGIN = 1.0
+#: m, corner clearance to the exit lines; m, platform height bounds (see module doc).
+EXIT_CLEARANCE = 0.15
+Y_MIN, TOP_CLEARANCE = 0.25, 0.2
+PHI_MAX = 0.3                      # rad
+
+_ROOT = Path(__file__).resolve().parents[2]
+#: Modules whose source defines a case result (hashed into code_version).
+_CODE = ("mcdpr_sim/*.py", "mcdpr_sim/validation/cases.py", "mcdpr_sim/validation/static.py",
+         "mcdpr_sim/validation/trajectory.py", "mcdpr_sim/validation/margins.py", "planners/*.py")
+
+
+@lru_cache(maxsize=None)
+def robot_named(name: str) -> Robot:
+    """The robot ``scenarios/robots/<name>.toml`` (cached per process)."""
+    return load_robot(ROBOTS_DIR / f"{name}.toml")
+
+
+@lru_cache(maxsize=None)
+def code_version() -> str:
+    """SHA-256 (first 16 hex) of the source that computes case results, and the MuJoCo version."""
+    h = hashlib.sha256(mujoco.__version__.encode())
+    for pattern in _CODE:
+        for p in sorted(_ROOT.glob(pattern)):
+            h.update(p.relative_to(_ROOT).as_posix().encode())
+            h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class StaticCase:
+    """One static boundary case (module doc). rho (p,) m, pose (3,) m, m, rad, direction (3,)
+    N, N, N m per unit of s. ``name`` is readable and unique within a campaign."""
+
+    robot: str
+    mode: str
+    seed: int
+    config: int
+    rho: tuple[float, ...]
+    pose: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    direction_index: int = 0
+    kind: str = "static"
+
+    @property
+    def name(self) -> str:
+        return f"{self.robot}/{self.mode}/s{self.seed}c{self.config}d{self.direction_index}"
+
+
+@dataclass(frozen=True)
+class TrajectoryCase:
+    """One plan run: the plan file, its SHA-256, the robot's name, a label and whether the
+    planner's margins say events are expected (a plan outside the feasible time set)."""
+
+    plan_path: str
+    plan_sha256: str
+    robot: str
+    label: str
+    expect_events: bool
+    kind: str = "trajectory"
+
+    @property
+    def name(self) -> str:
+        return f"{self.robot}/plan/{self.label}"
+
+
+def case_dict(case) -> dict:
+    """Plain-data form of a case (JSON)."""
+    return json.loads(json.dumps(asdict(case)))
+
+
+def case_key(case) -> str:
+    """Hash (24 hex) of the case's inputs, its robot file and the code version."""
+    d = case_dict(case)
+    if case.kind == "trajectory":
+        d.pop("plan_path")                     # the plan's content (sha) matters, not where it lies
+    robot_file = (ROBOTS_DIR / f"{case.robot}.toml").read_bytes()
+    blob = json.dumps(d, sort_keys=True).encode() + hashlib.sha256(robot_file).digest() + code_version().encode()
+    return hashlib.sha256(blob).hexdigest()[:24]
+
+
+def weight_wrench(robot: Robot) -> np.ndarray:
+    """w0 = [0, m g, 0] (N, N, N m): the wrench the cables exert to hold the platform still."""
+    return np.array([0.0, robot.platform.mass * robot.gravity, 0.0])
+
+
+def _exit_x(robot: Robot, rho: np.ndarray) -> list[np.ndarray]:
+    return [rho[j] + np.array([e[0] for e in b.exits.values()]) for j, b in enumerate(robot.bases)]
+
+
+def sample_configuration(robot: Robot, rng: np.random.Generator, max_tries: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """One configuration (rho (p,), pose (3,)) away from singular poses (module doc)."""
+    att = np.array(list(robot.platform.attachments.values()))
+    half_w = float(np.abs(att[:, 0]).max())
+    for _ in range(max_tries):
+        rho = np.array([rng.uniform(b.rho_min, b.rho_max) if b.is_active else b.rho for b in robot.bases])
+        ex = _exit_x(robot, rho)
+        order = np.argsort(rho)
+        x_lo = ex[order[0]].max() + EXIT_CLEARANCE + half_w
+        x_hi = ex[order[-1]].min() - EXIT_CLEARANCE - half_w
+        y_top = min(max(e[1] for e in b.exits.values()) for b in robot.bases) - TOP_CLEARANCE
+        if x_hi <= x_lo or y_top <= Y_MIN:
+            continue
+        pose = np.array([rng.uniform(x_lo, x_hi), rng.uniform(Y_MIN, y_top), rng.uniform(-PHI_MAX, PHI_MAX)])
+        try:
+            mjcf.validate_configuration(robot, rho, pose)
+        except mjcf.ModelBuildError:
+            continue
+        mu = capacity_margin(robot, rho, pose, weight_wrench(robot), tipping=True).mu
+        if float(mu) >= MIN_START_MARGIN:
+            return rho, pose
+    raise RuntimeError(f"{robot.name}: no configuration with the weight inside the AWS in {max_tries} draws; "
+                       "check the robot file (platform mass vs tension limits)")
+
+
+def sample_direction(rng: np.random.Generator) -> np.ndarray:
+    """d = (u_x, u_y, L u_z), u uniform on the unit sphere (module doc)."""
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    return np.array([u[0], u[1], MOMENT_ARM * u[2]])
+
+
+def sample_static_cases(robot_name: str, mode: str, seed: int, n_configs: int, n_directions: int) -> list[StaticCase]:
+    """n_configs x n_directions seeded cases of one robot and mode (deterministic in the seed)."""
+    robot = robot_named(robot_name)
+    rng = np.random.default_rng(seed)
+    out = []
+    for c in range(n_configs):
+        rho, pose = sample_configuration(robot, rng)
+        for i in range(n_directions):
+            d = sample_direction(rng)
+            out.append(StaticCase(robot_name, mode, seed, c, tuple(map(float, rho)), tuple(map(float, pose)),
+                                  tuple(map(float, d)), i))
+    return out

@@ -1,0 +1,46 @@
+"""What counts as agreement between the analytic prediction and the simulation, and why.
+
+Every tolerance carries its reason; the campaign summary, the report and the
+regression tests read them from here (one place, no nested conditionals).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Agreement tolerances (SI units unless relative)."""
+
+    #: Static onset vs the analytic boundary, relative to s* (the distance of the boundary
+    #: from the weight wrench along the ray). The ramp's slow phase moves 0.32 s* per s, so
+    #: one 1 ms step is 0.032 % of s*; the PD correction of the held platform adds well
+    #: under 0.01 %. 1 % is the issue's target and 30 steps of the ramp.
+    onset_rel: float = 0.01
+    #: Foot normal force of the predicted tipping contact at the controller's onset,
+    #: relative to the base's weight m_b g: at a tipping facet that contact carries nothing
+    #: (MuJoCo's static tipping error is 0.006 % of the weight moment, mjcf.PhysicsOptions;
+    #: the onset step adds 0.032 % of the ramp). 1 % leaves room for the contact's soft
+    #: solver (solref 2-5 ms) still settling under the ramp.
+    foot_force_rel: float = 0.01
+    #: Measured tipping margin (foot force x contact span) vs the analytic one at the same
+    #: state, relative to the base's weight moment m_b g d / 2, while the base stands. The
+    #: statics are exact; what is left is the contact solver's softness and the 1 ms lag
+    #: between the logged state and the step's contact forces. 1 %.
+    tip_margin_rel: float = 0.01
+    #: Capacity margin predicted at the plan's reference vs recomputed at the simulator's
+    #: measured state (N, mixed N and N m). The platform tracks within ~0.1 mm and the base
+    #: within ~3 mm of its plan (tests/test_sim.py); mu changes ~1 N per 10 mm of base
+    #: position on the paper case, so 0.5 N.
+    mu_track_abs: float = 0.5
+    #: Trajectory event time vs the predicted first crossing of mu = 0 at the reference
+    #: (s): the crossing moves by the tracking error (~0.1 mm) only; 1 ms of the log's step,
+    #: the 20 ms persistence does not delay an infeasible event's start. 10 ms.
+    traj_onset_s: float = 0.01
+    #: A ray is 'grazing' (two facets almost equally close) when the runner-up facet's exit
+    #: is within this relative distance of s*: a 1 % onset error could then pick either.
+    grazing_rel: float = 0.01
+
+
+TOL = Tolerance()

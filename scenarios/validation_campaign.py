@@ -1,0 +1,31 @@
+"""Validation campaign: analytic AWS boundaries and margins vs simulated slack / saturation / tipping.
+
+Flat script, knobs at the top. Writes OUT/report.md, OUT/summary.json, figures and the
+per-case cache OUT/cases/*.json (a rerun only computes missing cases). Run:
+
+    python scenarios/validation_campaign.py          # full campaign (renders/validation)
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from mcdpr_sim.validation.campaign import FULL, QUICK, Size, run_campaign
+
+# --------------------------------------------------------------------------- knobs
+OUT = Path(__file__).resolve().parent.parent / "renders" / "validation"
+QUICK_RUN = False           # True: the quick campaign (about a minute on 2 cores)
+WORKERS = None              # processes; None = every core
+PROGRESS = True
+SIZE: Size | None = None    # e.g. Size(2, 1, True, (), ()) for a smoke run; None = QUICK or FULL
+# ---------------------------------------------------------------------------
+
+if __name__ == "__main__":
+    size = SIZE or (QUICK if QUICK_RUN else FULL)
+    summary = run_campaign(OUT, quick=QUICK_RUN, workers=WORKERS, progress=PROGRESS, size=size)
+    st = summary["static"]
+    print(json.dumps({"static cases": st["cases"], "agreement": st["agreement_rate"],
+                      "onset error (rel)": st["onset_error_rel"], "mismatches": st["mismatches"],
+                      "trajectories": summary["trajectory"] and [(t["label"], t["event_agree"]) for t in summary["trajectory"]],
+                      "report": str(OUT / "report.md")}, indent=1, default=str))
