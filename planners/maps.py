@@ -25,6 +25,7 @@ few of the ~32 AWS half-spaces survive.
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -35,6 +36,7 @@ from mcdpr_sim.ats import ats
 from mcdpr_sim.aws import Status, aws
 from mcdpr_sim.robot import Robot
 
+from . import _kernels as _k
 from .task import Task
 from .trajectory import PathSamples, path_samples
 
@@ -98,19 +100,29 @@ class MarginLines:
         return out
 
 
-def _lines(normals: np.ndarray, offsets: np.ndarray, status: np.ndarray, c: np.ndarray, e: np.ndarray,
-           box: np.ndarray, x_range: tuple[float, float], power: int):
-    """Fold half-spaces (C, L, 3), (C, L) with w = c + e x (C, 3) into pruned lines.
+def lines_reference(normals: np.ndarray, offsets: np.ndarray, status: np.ndarray, c: np.ndarray, e: np.ndarray,
+                    box: np.ndarray, x_range: tuple[float, float], power: int):
+    """Fold half-spaces (C, L, 3), (C, L) with w = c + e x (C, 3) into pruned lines (numpy definition).
 
-    Returns a (C, L'), b (C, L'), x_lo (C,), x_hi (C,).
+    a_l = o_l - |n_l| . box - n_l . c and b_l = n_l . e (three-term sums left to right);
+    [x_lo, x_hi] = {x : a_l - b_l x >= 0 for all l} (empty: x_lo = inf, x_hi = -inf, also
+    when the status is not OK); then the two pruning stages of the module docstring on
+    [u0, u1] = [x_lo, x_hi] clipped to x_range, with PRUNE_PIECES pieces uniform in
+    T = x^(-1/power) (T = 1 / sqrt(x) or 1 / x; x = 1 / (T T) or 1 / T).
+    Returns a (C, L'), b (C, L') (kept lines in slot order, padding +inf / 0,
+    L' = max(1, most lines kept by a cell)), x_lo (C,), x_hi (C,).
+    ``_lines`` computes the same with the compiled ``planners._kernels.fold_lines``.
     """
     # Keep only slots used somewhere in the batch (the FM pair pattern is shared: ~32 of 156).
     cols = np.flatnonzero(np.isfinite(offsets).any(0))
     normals, offsets = normals[:, cols], offsets[:, cols]
     used = np.isfinite(offsets)
     nz = np.where(used[..., None], normals, 0.0)
-    a = np.where(used, offsets - np.abs(nz) @ box - np.einsum("cln,cn->cl", nz, c), np.inf)
-    b = np.einsum("cln,cn->cl", nz, e)
+    n0, n1, n2 = nz[..., 0], nz[..., 1], nz[..., 2]
+    absdot = np.abs(n0) * box[0] + np.abs(n1) * box[1] + np.abs(n2) * box[2]
+    cdot = n0 * c[:, None, 0] + n1 * c[:, None, 1] + n2 * c[:, None, 2]
+    a = np.where(used, offsets - absdot - cdot, np.inf)
+    b = n0 * e[:, None, 0] + n1 * e[:, None, 1] + n2 * e[:, None, 2]
     # Feasible x interval: a - b x >= 0 on every line.
     with np.errstate(divide="ignore", invalid="ignore"):
         r = a / b
@@ -123,10 +135,15 @@ def _lines(normals: np.ndarray, offsets: np.ndarray, status: np.ndarray, c: np.n
     u1 = np.minimum(x_range[1], x_hi)
     empty = u0 > u1
     u0, u1 = np.where(empty, x_range[0], u0), np.where(empty, x_range[0], u1)
-    # Sub-intervals uniform in T = x^(-1/power) between the clipped ends (exact test per piece).
-    T0, T1 = u1 ** (-1.0 / power), np.where(u0 > 0, u0, 1e-300) ** (-1.0 / power)
-    T1 = np.minimum(T1, x_range[0] ** (-1.0 / power)) if x_range[0] > 0 else T1
-    edges = (T0[:, None] + (T1 - T0)[:, None] * np.linspace(0.0, 1.0, PRUNE_PIECES + 1)[None, :]) ** (-power)
+
+    def t_of(x):
+        return 1.0 / np.sqrt(x) if power == 2 else 1.0 / x
+
+    # Sub-intervals uniform in T between the clipped ends (exact test per piece).
+    T0, T1 = t_of(u1), t_of(np.where(u0 > 0, u0, 1e-300))
+    T1 = np.minimum(T1, t_of(x_range[0])) if x_range[0] > 0 else T1
+    T = T0[:, None] + (T1 - T0)[:, None] * (np.arange(PRUNE_PIECES + 1) / PRUNE_PIECES)[None, :]
+    edges = 1.0 / (T * T) if power == 2 else 1.0 / T
     edges[:, 0], edges[:, -1] = u1, u0
     f = np.where(used[:, None, :], a[:, None, :] - b[:, None, :] * edges[:, :, None], np.inf)   # (C, S+1, L)
     fmax, fmin = np.maximum(f[:, 1:], f[:, :-1]), np.minimum(f[:, 1:], f[:, :-1])
@@ -141,6 +158,18 @@ def _lines(normals: np.ndarray, offsets: np.ndarray, status: np.ndarray, c: np.n
     x_lo = np.where(empty, np.inf, x_lo)
     x_hi = np.where(empty, -np.inf, x_hi)
     return a_out, b_out, x_lo, x_hi
+
+
+def _lines(normals: np.ndarray, offsets: np.ndarray, status: np.ndarray, c: np.ndarray, e: np.ndarray,
+           box: np.ndarray, x_range: tuple[float, float], power: int):
+    """``lines_reference`` computed by the compiled kernel (bit-identical, see planners._kernels)."""
+    a, b, count, x_lo, x_hi = _k.fold_lines(
+        np.ascontiguousarray(normals, float), np.ascontiguousarray(offsets, float),
+        np.ascontiguousarray(status == Status.OK), np.ascontiguousarray(c, float), np.ascontiguousarray(e, float),
+        np.ascontiguousarray(box, float), float(x_range[0]), float(x_range[1]), int(power), PRUNE_PIECES,
+        PRUNE_RTOL)
+    L = max(int(count.max(initial=0)), 1)
+    return a[:, :L].copy(), b[:, :L].copy(), x_lo, x_hi
 
 
 _JOB: dict | None = None
@@ -211,6 +240,7 @@ class EfficiencyMaps:
         reach of the base from its start within the time bounds; their margins are -inf).
     active : int, index of the active base; rho_fixed [p] m the other bases' positions.
     n_configurations : int, configurations at which the AWS/ATS were computed.
+    step : m, the grid step (rho_grid[i] = rho_min + i * step).
     """
 
     rho_grid: np.ndarray
@@ -221,9 +251,13 @@ class EfficiencyMaps:
     active: int
     rho_fixed: np.ndarray
     n_configurations: int
+    step: float = 0.0
 
     @property
     def rho_step(self) -> float:
+        """Grid step (m) the maps were built with."""
+        if self.step:
+            return self.step
         return float(self.rho_grid[1] - self.rho_grid[0]) if len(self.rho_grid) > 1 else 0.0
 
     def at(self, times) -> tuple[np.ndarray, np.ndarray]:
@@ -262,6 +296,50 @@ def rho_grid_for(robot: Robot, rho_step: float) -> np.ndarray:
     return b.rho_min + rho_step * np.arange(n)
 
 
+#: Largest refinement tried to make the dwell window exact too (h = exact step / m).
+DWELL_REFINE_MAX = 16
+
+
+def exact_rho_step(robot: Robot, task: Task) -> float:
+    """Default grid step (m) of the active base: every speed-bound window is a whole number of cells.
+
+    With points uniform in normalised time (``sampling = "time"``) the base may move
+    v dt = v T / (n_s - 1) between points of segment s (v = rho_dot_max, n_s points), and
+    the segment times are T = j t_step (j = 1, 2, ...). The step
+
+        h = v t_step / lcm(n_1 - 1, n_2 - 1, ...)
+
+    makes v dt / h = j lcm / (n_s - 1) an integer for every segment and every time of the
+    grid, so the window floor(v dt / h) loses nothing: the DP's speed bound is exactly
+    the physical one, and any halving h / 2, h / 4, ... is exact as well (used to show
+    grid independence, ``planners.convergence``). With a dwell > 0 at the junctions the
+    step is divided by the smallest m <= DWELL_REFINE_MAX that makes v dwell / h whole
+    too (else that one fixed window floors). With ``sampling = "path"`` the windows are
+    not uniform in time and cannot all be exact; the same step is used.
+
+    Default task: v = 0.2 m/s, t_step = 0.1 s, 50 points per segment:
+    h = 0.2 * 0.1 / 49 = 0.408 mm.
+    """
+    v = robot.bases[robot.active_base].rho_dot_max
+    h = v * task.t_step / math.lcm(*[s.n_points - 1 for s in task.segments])
+    if task.dwell > 0:
+        for m in range(1, DWELL_REFINE_MAX + 1):
+            q = v * task.dwell / (h / m)
+            if abs(q - round(q)) <= 1e-9 * max(1.0, q):
+                return h / m
+    return h
+
+
+def resolve_rho_step(robot: Robot, task: Task, rho_step: float | None = None) -> float:
+    """The grid step (m) the planner uses: ``rho_step`` if given, else the task's explicit
+    ``rho_step``, else ``exact_rho_step(robot, task)``."""
+    if rho_step is not None:
+        return float(rho_step)
+    if task.rho_step is not None:
+        return float(task.rho_step)
+    return exact_rho_step(robot, task)
+
+
 def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reachable: bool = True,
                workers: int = 2, chunk: int = 8192, progress=None) -> EfficiencyMaps:
     """Compute the efficiency-map lines for a task (see module docstring).
@@ -270,7 +348,8 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
     ----------
     robot : Robot with exactly one active base.
     task : Task; its time grid bounds the times the maps are valid for.
-    rho_step : m, grid step (default ``task.rho_step``).
+    rho_step : m, grid step (default: the task's explicit ``rho_step``, else the exact-window
+        step ``exact_rho_step``; see ``resolve_rho_step``).
     reachable : compute only cells the base can reach from rho_min within the
         time bounds (results are unchanged: the DP never visits the others).
     workers : processes (fork; 1 = in this process).
@@ -280,7 +359,8 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
     if robot.active_base is None:
         raise ValueError(f"robot {robot.name!r} has no active base: there is no kinematic redundancy to plan")
     samples = path_samples(task, robot.gravity)
-    grid = rho_grid_for(robot, rho_step or task.rho_step)
+    h = resolve_rho_step(robot, task, rho_step)
+    grid = rho_grid_for(robot, h)
     K, N = samples.n_points, len(grid)
     if reachable:
         n_comp = np.searchsorted(grid, reach_bounds(robot, task, samples) + 1e-9, side="right")
@@ -336,4 +416,4 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
         return MarginLines(a, b, lo, hi, power, x_range, n_lines)
 
     return EfficiencyMaps(rho_grid=grid, samples=samples, mu=assemble(1, 2, x_mu), nu=assemble(2, 1, x_nu),
-                          n_computed=n_comp, active=j, rho_fixed=rho_fixed, n_configurations=len(kk))
+                          n_computed=n_comp, active=j, rho_fixed=rho_fixed, n_configurations=len(kk), step=h)

@@ -95,7 +95,10 @@ class Task:
         rho_dot_max * dwell during it.
     rws_box : (3,) half-widths of the disturbance wrench box (N, N, N m).
     rts_box : (3,) half-widths of the twist box (m/s, m/s, rad/s).
-    rho_step : float, m, default grid step of the active base position.
+    rho_step : float or None, m, grid step of the active base position; None (the
+        default, ``rho_step = "exact"`` or no ``[planner]`` entry in the file) lets the
+        planner use the exact-window step ``planners.maps.exact_rho_step``; a number
+        is used as given (windows then floor: results may depend on it).
     robot : str, robot file path ('' = the default robot), resolved relative to
         the task file.
     source : str, path of the task file ('' when built in code).
@@ -110,7 +113,7 @@ class Task:
     dwell: float = 0.0
     rws_box: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rts_box: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rho_step: float = 0.001
+    rho_step: float | None = None
     robot: str = ""
     source: str = field(default="", compare=False)
 
@@ -136,7 +139,7 @@ class Task:
                      "t_max": [s.t_max for s in self.segments], "t_step": self.t_step, "dwell": self.dwell},
             "rws": {"box": list(self.rws_box)},
             "rts": {"box": list(self.rts_box)},
-            "planner": {"rho_step": self.rho_step},
+            "planner": {"rho_step": "exact" if self.rho_step is None else self.rho_step},
         }
 
 
@@ -167,6 +170,15 @@ def _table(d: dict, key: str) -> dict:
     if not isinstance(t, dict):
         raise _fail(key, "expected a table", f"write a [{key}] table")
     return t
+
+
+def _rho_step(v: Any) -> float | None:
+    if v == "exact":
+        return None
+    if isinstance(v, str):
+        raise _fail("planner.rho_step", f"unknown value {v!r}",
+                    'write a step in m, or "exact" (the default) for the exact-window step')
+    return _num(v, "planner.rho_step", minimum=0.0, strictly=True)
 
 
 def task_from_dict(data: dict, source: str = "") -> Task:
@@ -231,7 +243,7 @@ def task_from_dict(data: dict, source: str = "") -> Task:
     return Task(name=name, segments=tuple(segments), phi=phi, time_law=law, sampling=sampling, t_step=t_step,
                 dwell=dwell, rws_box=_vec(rws.get("box", [0.0] * 3), 3, "rws.box", minimum=0.0),
                 rts_box=_vec(rts.get("box", [0.0] * 3), 3, "rts.box", minimum=0.0),
-                rho_step=_num(planner.get("rho_step", 0.001), "planner.rho_step", minimum=0.0, strictly=True),
+                rho_step=_rho_step(planner.get("rho_step", "exact")),
                 robot=robot, source=source)
 
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _kernels as _k
 from .dp import stage_weights, window_cells, window_max
 from .maps import EfficiencyMaps
 from .task import Task
@@ -61,12 +62,13 @@ class TimeSets:
         return float(self.t2[cols[0]]) if cols.size else float("nan")
 
 
-def segment_values(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, forward: bool,
-                   start: bool = False) -> np.ndarray:
+def segment_values_reference(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, forward: bool,
+                             start: bool = False) -> np.ndarray:
     """[len(T), N] value at the segment's last (forward) or first (backward) point for each time.
 
     Forward with ``start``: the pass begins at rho_min only (Eq. 41); otherwise anywhere.
     Stage values are evaluated one point at a time (memory: len(T) * N per point).
+    This numpy version defines the result; ``segment_values`` computes it compiled.
     """
     N = len(maps.rho_grid)
     k_all = maps.samples.points_of(seg)
@@ -90,6 +92,35 @@ def segment_values(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, f
     return V
 
 
+def _check_range(lines, T: np.ndarray) -> np.ndarray:
+    """x = T^-power, with ``MarginLines.evaluate``'s range check."""
+    x = lines.x_of(T)
+    lo, hi = lines.x_range
+    if np.any(x < lo * (1 - 1e-12)) or np.any(x > hi * (1 + 1e-12)):
+        lines.evaluate(np.array([0]), T, 1)            # raises the documented ValueError
+    return np.ascontiguousarray(x)
+
+
+def segment_values(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, forward: bool,
+                   start: bool = False) -> np.ndarray:
+    """``segment_values_reference`` computed by the compiled ``planners._kernels.segment_pass``
+    (bit-identical: same operations; cells that no window reaches are skipped)."""
+    k_all = maps.samples.points_of(seg)
+    T = np.asarray(T, float)
+    order = k_all if forward else k_all[::-1]
+    dtau = maps.samples.dtau
+    w = np.zeros((len(order), len(T)), np.int64)
+    for i in range(1, len(order)):
+        step = order[i] if forward else order[i - 1]   # the window belongs to the later point
+        w[i] = window_cells(v * T * dtau[step], maps.rho_step)
+    mu, nu = maps.mu, maps.nu
+    return _k.segment_pass(mu.a, mu.b, mu.x_lo, mu.x_hi, mu.n_lines.astype(np.int64),
+                           nu.a, nu.b, nu.x_lo, nu.x_hi, nu.n_lines.astype(np.int64),
+                           maps.n_computed.astype(np.int64), stage_weights(maps).astype(float),
+                           np.ascontiguousarray(order, np.int64), _check_range(mu, T), _check_range(nu, T), w,
+                           bool(forward and start))
+
+
 def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarray | None = None,
               t2: np.ndarray | None = None) -> TimeSets:
     """f2 of the best scheme for every (t1, t2) of the task's grid (two-segment tasks)."""
@@ -102,10 +133,8 @@ def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarr
     U2 = segment_values(maps, 1, t2, rho_dot_max, forward=False)
     wd = int(window_cells(rho_dot_max * task.dwell, maps.rho_step))
     if wd:
-        U2 = window_max(U2, np.full(len(t2), wd))
-    f2 = np.empty((len(t1), len(t2)))
-    for i in range(len(t1)):                           # (n2, N) per t1: memory stays small
-        f2[i] = (V1[i][None, :] + U2).max(-1)
+        U2 = _k.window_max_rows(U2, np.full(len(t2), wd, np.int64))
+    f2 = _k.pair_max(V1, U2)                           # max_r V1[i, r] + U2[j, r]
     feasible = np.isfinite(f2)
     transition = np.array([t2[np.argmax(row)] if row.any() else np.nan for row in feasible])
     return TimeSets(t1=t1, t2=t2, f2=f2, feasible=feasible, transition=transition)
