@@ -426,8 +426,8 @@ class _FrameRenderer:
             mujoco.mjr_rectangle(mujoco.MjrRect(0, 0, self.w, bh), *BANNER_RGBA)
             text = "   ".join(f"{e.kind.upper()}" + (f": {e.label}" if e.label else "") + f" @ {e.time:.2f} s"
                               for e in events)
-            mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_BIG, mujoco.mjtGridPos.mjGRID_LEFT,
-                               mujoco.MjrRect(0, 0, self.w, bh), text, "", con)
+            # Normal font: a 640 px frame then holds about 60 characters of label.
+            mujoco.mjr_overlay(font, mujoco.mjtGridPos.mjGRID_LEFT, mujoco.MjrRect(0, 0, self.w, bh), text, "", con)
 
     def frame(self, t: float) -> np.ndarray:
         """The frame (H, W, 3) uint8 at time t (s), top row first."""
