@@ -223,6 +223,7 @@ class BaseReference:
         self.F = np.concatenate([np.zeros((1, rho.shape[1])),
                                  np.cumsum(0.5 * (self.x[1:] + self.x[:-1]) * dt[:, None], axis=0)])
         self._tl = self.t.tolist()
+        self._xl, self._Fl, self._sl = self.x.tolist(), self.F.tolist(), self.slope.tolist()
         self.moving = np.ptp(self.x, axis=0) > 0 if len(self.t) > 1 else np.zeros(rho.shape[1], bool)
 
     def _xF(self, t: float):
@@ -237,12 +238,29 @@ class BaseReference:
         sl = self.slope[i]
         return self.x[i] + sl * s, self.F[i] + self.x[i] * s + 0.5 * sl * s * s
 
+    def _xF_list(self, t: float):
+        """``_xF`` in Python floats (lists; the same operations, element by element)."""
+        t0, t1 = self._tl[0], self._tl[-1]
+        if t <= t0:
+            x = self._xl[0]
+            return x, [v * (t - t0) for v in x]
+        if t >= t1:
+            x = self._xl[-1]
+            return x, [F + v * (t - t1) for F, v in zip(self._Fl[-1], x)]
+        i = bisect.bisect_right(self._tl, t) - 1
+        s = t - self._tl[i]
+        x, F, sl = self._xl[i], self._Fl[i], self._sl[i]
+        return ([v + g * s for v, g in zip(x, sl)],
+                [Fi + v * s + 0.5 * g * s * s for Fi, v, g in zip(F, x, sl)])
+
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(rho (p,) m, rho_dot (p,) m/s) at time t (s)."""
         h = self.h
-        xa, Fa = self._xF(t - h)
-        xb, Fb = self._xF(t + h)
-        return (Fb - Fa) / (2 * h), (xb - xa) / (2 * h)
+        xa, Fa = self._xF_list(t - h)
+        xb, Fb = self._xF_list(t + h)
+        h2 = 2 * h
+        return (np.array([(b - a) / h2 for a, b in zip(Fa, Fb)]),
+                np.array([(b - a) / h2 for a, b in zip(xa, xb)]))
 
 
 def drive_command(rho_ref: float, rho_dot_ref: float, kp: float, kv: float) -> float:
@@ -271,6 +289,7 @@ class Controller:
         self.mode = Mode(config.mode)
         self.kp = config.gains.kp
         self.kd = config.gains.kd
+        self._kp, self._kd = self.kp.tolist(), self.kd.tolist()
         self.tau_ref = None if config.tau_ref is None else np.asarray(config.tau_ref, float)
         self.gravity = float(robot.gravity)
         # 4 cables: the compiled scalar closed form (same result as distribute, microseconds).
@@ -278,10 +297,15 @@ class Controller:
 
     def wrench(self, pose, twist, pose_ref, twist_ref, w_ff, mass: float, inertia: float) -> np.ndarray:
         """Commanded wrench (3,) = w_ff + diag(m, m, I) (Kp e + Kd e'), e = reference - measured."""
-        e = pose_ref - pose
-        e[2] = wrap_angle(e[2])
-        a = self.kp * e + self.kd * (twist_ref - twist)
-        return w_ff + np.array([mass * a[0], mass * a[1], inertia * a[2]])
+        # Element by element in Python floats (the same operations as the numpy expression
+        # w_ff + [m, m, I] * (kp * e + kd * (twist_ref - twist)), without 3-vector temporaries).
+        p, pr, v, vr, wf = (np.asarray(x, float).tolist() for x in (pose, pose_ref, twist, twist_ref, w_ff))
+        kp, kd = self._kp, self._kd
+        e0, e1, e2 = pr[0] - p[0], pr[1] - p[1], wrap_angle(pr[2] - p[2])
+        a0 = kp[0] * e0 + kd[0] * (vr[0] - v[0])
+        a1 = kp[1] * e1 + kd[1] * (vr[1] - v[1])
+        a2 = kp[2] * e2 + kd[2] * (vr[2] - v[2])
+        return np.array([wf[0] + mass * a0, wf[1] + mass * a1, wf[2] + inertia * a2])
 
     def tensions(self, rho, pose, w_cmd) -> TensionSolution:
         """Tensions for w_cmd at the measured configuration; the closest feasible ones if infeasible."""

@@ -22,7 +22,11 @@ cleanly if it is not finite, diverging or tilted past ``stop_tilt_rad`` -> refer
 -> controller (tension distribution at the measured state) -> ctrl -> ``mj_step`` ->
 read what that step applied (tensions, contact forces, lengths, clearances: MuJoCo
 leaves them at the pre-integration state, i.e. at the logged time) -> stop on any
-MuJoCo warning (auto-reset disabled, so nothing is silently reset).
+MuJoCo warning (auto-reset disabled, so nothing is silently reset). Cost per step
+(``benchmarks/bench_sim.py``): the distribution is the compiled closed form
+(``tension.FastDistributor``); foot normal forces are read from ``efc_force`` (the
+values mj_contactForce gives), the state columns of the log are filled from the
+per-step qpos / qvel copies after the loop.
 
 Log (per step, N steps; paper frame, SI units; names in the header):
 
@@ -346,6 +350,58 @@ def _model_sha(model: mujoco.MjModel) -> str:
     return hashlib.sha256(buf.tobytes()).hexdigest()
 
 
+def _index(ix) -> slice | np.ndarray:
+    """A regular index array as the equivalent slice (views instead of fancy-index copies)."""
+    ix = np.asarray(ix, int).reshape(-1)
+    if ix.size == 0 or np.any(ix < 0):
+        return ix
+    step = int(ix[1] - ix[0]) if ix.size > 1 else 1
+    if step > 0 and np.array_equal(ix, ix[0] + step * np.arange(ix.size)):
+        return slice(int(ix[0]), int(ix[-1]) + 1, step)
+    return ix
+
+
+class _FootForces:
+    """``mjcf.foot_normal_forces`` from the contact list and ``efc_force`` directly.
+
+    mj_contactForce's normal component is ``efc_force[efc_address]`` for an elliptic
+    cone or a frictionless (dim 1) contact, and the sum of the 2 (dim - 1) pyramid
+    forces for a pyramidal cone (mju_decodePyramid, summed in the same order); per
+    foot the contacts are added in contact order, as there. Same values, without a
+    Python object and a MuJoCo call per contact.
+    """
+
+    def __init__(self, model, idx):
+        self.foot_of = {int(g): k for k, g in enumerate(idx.foot_geom)}
+        self.F = len(idx.foot_geom)
+        self.pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+
+    def __call__(self, data) -> list[float]:
+        out = [0.0] * self.F
+        ncon = data.ncon
+        if not ncon:
+            return out
+        con = data.contact
+        geom, adr = con.geom.tolist(), con.efc_address.tolist()
+        dim = con.dim.tolist() if self.pyramidal else None
+        ef = data.efc_force
+        get = self.foot_of.get
+        for i in range(ncon):
+            g1, g2 = geom[i]
+            k = get(g1, get(g2))
+            a = adr[i]
+            if k is None or a < 0:
+                continue
+            if dim is None or dim[i] == 1:
+                f = float(ef[a])
+            else:
+                f = 0.0
+                for e in ef[a:a + 2 * (dim[i] - 1)].tolist():
+                    f += e
+            out[k] += f
+        return out
+
+
 def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_steps: int,
               opts: SimOptions, t0: float = 0.0):
     dt = float(model.opt.timestep)
@@ -361,41 +417,65 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
     L["status"] = np.zeros(n_steps, np.int8)
     L["active"] = np.zeros((n_steps, m_rows), bool)
     row_pos = {n: i for i, n in enumerate(rows)}
-
-    pq, pv = idx.platform_qpos, idx.platform_dof
-    bx, bv, bt = idx.base_qpos[:, 0], idx.base_dof[:, 0], idx.base_qpos[:, 2]
-    ten, act = idx.tendon, idx.tension_actuator
+    # The measured state is read from the per-step copies of qpos (logged) and qvel (scratch):
+    # pose, twist, rho, rho_dot and tilt are views of those rows, and their log columns are
+    # filled from them after the loop (the same values, without per-step copies).
+    Lqpos = L["qpos"]
+    Lqvel = np.zeros((n_steps, model.nv))
+    pq, pv = _index(idx.platform_qpos), _index(idx.platform_dof)
+    bx, bv, bt = _index(idx.base_qpos[:, 0]), _index(idx.base_dof[:, 0]), _index(idx.base_qpos[:, 2])
+    ten, act = _index(idx.tendon), _index(idx.tension_actuator)
     drives = [(j, int(a)) for j, a in enumerate(idx.drive_actuator) if a >= 0]
     gains = {a: (float(model.actuator_gainprm[a, 0]), float(-model.actuator_biasprm[a, 2])) for _, a in drives}
+    drives = [(j, a) + gains[a] for j, a in drives]
     body = idx.platform_body
+    foot_forces = _FootForces(model, idx)
+    if idx.floor_geom < 0:
+        raise ValueError("the model has no floor geom; build it with scene=True")
+    feet = [(int(g), idx.floor_geom) for g in idx.foot_geom]
+    geom_distance = mujoco.mj_geomDistance
+    warnings = data.warning.number                     # a live view of the warning counters
+    max_speed2, stop_tilt = opts.max_speed ** 2, opts.stop_tilt_rad
+    Lpoint, Lstatus, Lactive, Lres = L["point"], L["status"], L["active"], L["residual"]
+    Lpref, Ltref, Lrref, Lwff, Lwcmd, Lwdist = (L[k] for k in ("pose_ref", "twist_ref", "rho_ref", "w_ff",
+                                                                "w_cmd", "w_dist"))
+    Ltau, Llen, Lff, Lfc = L["tau"], L["length"], L["foot_force"], L["foot_clearance"]
+    tension_of = frames.tension_from_actuator_force
+    perf = _time.perf_counter
     m_cur = None
     stop = None
     t_ctrl = 0.0
-    wall0 = _time.perf_counter()
+    wall0 = perf()
     n = 0
     for n in range(n_steps):
         t = t0 + n * dt
         qpos, qvel = data.qpos, data.qvel
-        if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
-            stop = Stop("instability", t, n, "non-finite state (NaN or inf in qpos/qvel)")
-            break
-        vmax = float(np.abs(qvel).max())
-        if vmax > opts.max_speed:
-            stop = Stop("instability", t, n, f"diverging state: |qvel| = {vmax:.3g} > {opts.max_speed}")
-            break
-        pose, twist = qpos[pq].copy(), qvel[pv].copy()
-        L["qpos"][n] = qpos                            # MuJoCo state at t, for replays (render)
-        rho, rho_dot, tilt = qpos[bx].copy(), qvel[bv].copy(), qpos[bt].copy()
-        if np.abs(tilt).max() > opts.stop_tilt_rad:
+        # Finite and not diverging: the sums of squares are finite and small in the normal case;
+        # otherwise the exact tests decide (an overflow alone is not a non-finite state).
+        s2 = float(qvel.dot(qvel))
+        if not math.isfinite(float(qpos.dot(qpos)) + s2):
+            if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+                stop = Stop("instability", t, n, "non-finite state (NaN or inf in qpos/qvel)")
+                break
+        if s2 > max_speed2 * 0.999:                   # a necessary condition of vmax > max_speed
+            vmax = float(np.abs(qvel).max())
+            if vmax > opts.max_speed:
+                stop = Stop("instability", t, n, f"diverging state: |qvel| = {vmax:.3g} > {opts.max_speed}")
+                break
+        row, vrow = Lqpos[n], Lqvel[n]
+        row[:] = qpos                                  # MuJoCo state at t, for replays (render)
+        vrow[:] = qvel
+        pose, twist, rho, tilt = row[pq], vrow[pv], row[bx], row[bt]
+        if max(abs(x) for x in tilt.tolist()) > stop_tilt:
             stop = Stop("fallen", t, n, f"base tilt {tilt.tolist()} rad beyond {opts.stop_tilt_rad} rad")
             break
-        c0 = _time.perf_counter()
+        c0 = perf()
         p_ref, v_ref, w_ff, m, inertia, k, rho_ref, rho_dot_ref, f_ext = source.at(t)
         if m != m_cur:
             _set_platform_mass(model, data, idx, m, inertia)
             m_cur = m
         w_cmd = controller.wrench(pose, twist, p_ref, v_ref, w_ff, m, inertia)
-        if not np.isfinite(w_cmd).all():
+        if not math.isfinite(float(w_cmd.dot(w_cmd))) and not np.isfinite(w_cmd).all():
             stop = Stop("instability", t, n, f"non-finite commanded wrench {w_cmd.tolist()} (reference or program)")
             break
         try:
@@ -404,29 +484,26 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
             stop = Stop("instability", t, n, f"tension distribution failed: {exc}")
             break
         data.ctrl[act] = sol.tau
-        for j, a in drives:
-            kp, kv = gains[a]
+        for j, a, kp, kv in drives:
             data.ctrl[a] = drive_command(rho_ref[j], rho_dot_ref[j], kp, kv)
-        t_ctrl += _time.perf_counter() - c0
+        t_ctrl += perf() - c0
         if f_ext is not None:
             fm, tm = frames.wrench_to_mj(f_ext)
             data.xfrc_applied[body, :3] = fm
             data.xfrc_applied[body, 3:] = tm
         mujoco.mj_step(model, data)
-        # Record: the state at t and what the step applied at t.
-        L["time"][n] = t
-        L["point"][n] = k
-        L["pose"][n], L["twist"][n], L["pose_ref"][n], L["twist_ref"][n] = pose, twist, p_ref, v_ref
-        L["rho"][n], L["rho_dot"][n], L["rho_ref"][n], L["tilt"][n] = rho, rho_dot, rho_ref, tilt
-        L["tau"][n] = frames.tension_from_actuator_force(data.actuator_force[act])
-        L["length"][n] = data.ten_length[ten]
-        L["foot_force"][n] = mjcf.foot_normal_forces(model, data, idx)
-        L["foot_clearance"][n] = mjcf.foot_clearance(model, data, idx)
-        L["w_ff"][n], L["w_cmd"][n], L["w_dist"][n], L["residual"][n] = w_ff, w_cmd, sol.wrench, sol.residual
-        L["status"][n] = int(sol.status)
+        # Record: the state at t (above) and what the step applied at t.
+        Lpoint[n] = k
+        Lpref[n], Ltref[n], Lrref[n] = p_ref, v_ref, rho_ref
+        Ltau[n] = tension_of(data.actuator_force[act])
+        Llen[n] = data.ten_length[ten]
+        Lff[n] = foot_forces(data)
+        Lfc[n] = [geom_distance(model, data, g, fl, 1.0, None) for g, fl in feet]
+        Lwff[n], Lwcmd[n], Lwdist[n], Lres[n] = w_ff, w_cmd, sol.wrench, sol.residual
+        Lstatus[n] = sol.status
         for name in sol.active:
-            L["active"][n, row_pos[name]] = True
-        if data.warning.number.any():
+            Lactive[n, row_pos[name]] = True
+        if np.count_nonzero(warnings):
             names = [mujoco.mjtWarning(i).name for i, c in enumerate(data.warning.number) if c > 0]
             stop = Stop("instability", t + dt, n + 1, "MuJoCo warning: " + ", ".join(names))
             n += 1
@@ -435,7 +512,10 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
         n = n_steps
     if stop is None:
         stop = Stop("completed", t0 + n * dt, n)
-    wall = _time.perf_counter() - wall0
+    wall = perf() - wall0
+    L["time"][:n] = t0 + np.arange(n) * dt
+    L["pose"][:n], L["rho"][:n], L["tilt"][:n] = Lqpos[:n, pq], Lqpos[:n, bx], Lqpos[:n, bt]
+    L["twist"][:n], L["rho_dot"][:n] = Lqvel[:n, pv], Lqvel[:n, bv]
     for key in L:
         L[key] = L[key][:n]
     return L, stop, {"loop_s": wall, "controller_s": t_ctrl, "steps": n}

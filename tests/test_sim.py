@@ -8,6 +8,7 @@ import itertools
 import json
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -279,3 +280,48 @@ def test_wrench_outside_the_aws_through_a_lower_facet_slackens_that_cable():
         assert slack[0].time - t_cross < 2e-3
         seen.update(lower)
     assert seen == {"c11", "c12"}
+
+
+# --------------------------------------------------------------------------- loop internals
+
+
+@pytest.mark.parametrize("cone, condim", [(mujoco.mjtCone.mjCONE_ELLIPTIC, 1), (mujoco.mjtCone.mjCONE_PYRAMIDAL, 3),
+                                          (mujoco.mjtCone.mjCONE_ELLIPTIC, 3)])
+def test_loop_foot_forces_equal_mj_contact_force(cone, condim):
+    """The loop reads foot normal forces from efc_force; the same values as mjcf.foot_normal_forces."""
+    robot, rho, pose, ramp = _tipping_case()
+    opts = dataclasses.replace(mjcf.DEFAULT_OPTIONS, cone=int(cone), foot_condim=condim,
+                               foot_friction=0.5 if condim > 1 else 0.0)
+    model = mjcf.build_model(robot, rho, pose, options=opts)
+    data = mjcf.make_data(model)
+    idx = mjcf.model_index(model, robot)
+    feet = sim._FootForces(model, idx)
+    w = ramp(0.0)
+    seen = 0
+    for n in range(300):
+        data.ctrl[idx.tension_actuator] = distribute(robot, rho, pose, w + [3.0 * np.sin(0.05 * n), 0.0, 0.0]).tau
+        mujoco.mj_step(model, data)
+        ref = mjcf.foot_normal_forces(model, data, idx)
+        assert np.array_equal(np.array(feet(data)), ref)
+        seen += int((ref > 0).sum())
+    assert seen > 300                                      # feet were loaded
+
+
+def test_regular_index_arrays_become_equivalent_slices():
+    x = np.arange(20.0)
+    for ix in ([6, 7, 8], [0, 3], [2, 5, 8, 11], [4], [3, 1], [0, 2, 3], []):
+        s = sim._index(ix)
+        np.testing.assert_array_equal(x[s], x[np.asarray(ix, int)])
+    assert isinstance(sim._index([0, 3]), slice) and not isinstance(sim._index([0, 2, 3]), slice)
+
+
+def test_logged_state_columns_are_the_logged_qpos_columns(plan_run):
+    robot = default_robot()
+    model = mjcf.build_model(robot)
+    idx = mjcf.model_index(model, robot)
+    L = plan_run.log
+    np.testing.assert_array_equal(L["pose"], L["qpos"][:, idx.platform_qpos])
+    np.testing.assert_array_equal(L["rho"], L["qpos"][:, idx.base_qpos[:, 0]])
+    np.testing.assert_array_equal(L["tilt"], L["qpos"][:, idx.base_qpos[:, 2]])
+    dt = plan_run.header["dt"]
+    np.testing.assert_array_equal(L["time"], plan_run.header["t0"] + np.arange(len(L["time"])) * dt)
