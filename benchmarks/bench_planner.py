@@ -1,7 +1,9 @@
 """Benchmark: the full default planning problem end to end, with the generic-projection baseline.
 
-t1, t2 on the task's 0.1 s grid up to 10 s, 100 path points, rho_2 step from the task
-(1 mm), 2 worker processes. Prints the time per stage and, in the same run, the time a
+t1, t2 on the task's 0.1 s grid up to 10 s, 100 path points, the converged rho_2 grid: the
+exact-window step h* = v t_step / lcm(n_s - 1) = 0.2 * 0.1 / 49 = 0.408 mm
+(``planners.maps.exact_rho_step``; h* and h* / 2 give the same results, see
+``planners.convergence``), 2 worker processes; ``--rho-step`` overrides it. Prints the time per stage and, in the same run, the time a
 per-configuration generic projection (vertex enumeration + convex hull) would need for
 the same maps, estimated by timing ``capacity_margin_generic`` on a seeded sample.
 
@@ -11,6 +13,7 @@ Run: ``.venv/bin/python benchmarks/bench_planner.py [--sample 200]``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
@@ -32,9 +35,10 @@ GOAL_S = 10.0
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sample", type=int, default=200, help="configurations timed for the generic baseline")
-    ap.add_argument("--rho-step", type=float, default=None, help="m (default: the task's)")
+    ap.add_argument("--rho-step", type=float, default=None,
+                    help="m (default: the exact-window step h*, whatever the task file says)")
     a = ap.parse_args()
-    robot, task = default_robot(), default_task()
+    robot, task = default_robot(), dataclasses.replace(default_task(), rho_step=None)
     v = robot.bases[robot.active_base].rho_dot_max
     stages = {}
     t_all = time.perf_counter()
@@ -57,7 +61,7 @@ def main() -> None:
     total = time.perf_counter() - t_all
 
     n_pairs = ts.f2.size
-    print(f"problem: {maps.samples.n_points} path points, rho_2 step {maps.rho_step * 1e3:.2f} mm "
+    print(f"problem: {maps.samples.n_points} path points, rho_2 step {maps.rho_step * 1e3:.4f} mm "
           f"({len(maps.rho_grid)} cells), {len(ts.t1)} x {len(ts.t2)} = {n_pairs} time pairs, "
           f"{maps.n_configurations} configurations (of {maps.samples.n_points * len(maps.rho_grid)} on the full grid)")
     for k, t in stages.items():

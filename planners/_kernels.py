@@ -7,6 +7,7 @@ the large temporaries; ``tests/test_planner_kernels.py`` compares them:
   margin lines in x, the feasible interval, the exact two-stage pruning);
 * ``segment_pass``    = ``planners.timesets.segment_values_reference`` (stage
   values from the lines, the speed-bounded window max, one pass per segment time);
+* ``window_max_rows`` = ``planners.dp.window_max`` (van Herk / Gil-Werman, O(N) per row);
 * ``pair_max``        = ``max_r (V1[i, r] + U2[j, r])`` over all (i, j).
 
 Floating point: every kernel performs the same IEEE operations in the same order
@@ -130,35 +131,42 @@ def fold_lines(normals, offsets, ok, c, e, box, xr0, xr1, power, pieces, rtol): 
     return a_out, b_out, count, x_lo_out, x_hi_out
 
 
-@numba.njit(cache=True, inline="always")
-def _margin(a, b, lo, hi, k, r, nl, x):  # pragma: no cover - compiled
-    """``MarginLines.evaluate`` at one cell and one x: min_l (a - b x) if in [lo, hi] and >= 0, else -inf."""
-    m = np.inf
-    for l in range(nl):
-        m = min(m, a[k, r, l] - b[k, r, l] * x)
-    if x >= lo[k, r] and x <= hi[k, r] and m >= 0:
-        return m
-    return -np.inf
-
-
 @numba.njit(cache=True)
-def _window_max_row(src, w, out, buf_g, buf_h):  # pragma: no cover - compiled
-    """out[i] = max src[max(0, i - w) : i + w + 1] (van Herk / Gil-Werman, O(N), exact)."""
+def _window_max_row(src, w, out, buf_g, buf_h, buf_p):  # pragma: no cover - compiled
+    """out[i] = max src[max(0, i - w) : i + w + 1] (exact; van Herk / Gil-Werman, O(N)).
+
+    Buffers of at least N + 4 w + 2 floats each."""
     N = src.shape[0]
-    if w == 0:
+    if w <= 2:                                     # direct: at most 5 values
         for i in range(N):
-            out[i] = src[i]
+            m = src[i]
+            for d in range(1, w + 1):
+                if i - d >= 0:
+                    m = max(m, src[i - d])
+                if i + d < N:
+                    m = max(m, src[i + d])
+            out[i] = m
         return
     s = 2 * w + 1
     M = ((N + 2 * w + s - 1) // s) * s             # padded length, whole blocks
-    # Padded q[j] = src[j - w] for w <= j < w + N, -inf elsewhere.
-    for j in range(M):
-        q = src[j - w] if (j >= w and j < w + N) else -np.inf
-        buf_g[j] = q if j % s == 0 else max(buf_g[j - 1], q)
-    for j in range(M - 1, -1, -1):
-        q = src[j - w] if (j >= w and j < w + N) else -np.inf
-        buf_h[j] = q if (j + 1) % s == 0 else max(buf_h[j + 1], q)
-    for i in range(N):
+    for j in range(w):                             # p[j] = src[j - w] inside, -inf in the padding
+        buf_p[j] = -np.inf
+    for j in range(N):
+        buf_p[w + j] = src[j]
+    for j in range(w + N, M):
+        buf_p[j] = -np.inf
+    for b0 in range(0, M, s):                      # prefix max (g) and suffix max (h) per block
+        m = buf_p[b0]
+        buf_g[b0] = m
+        for j in range(b0 + 1, b0 + s):
+            m = max(m, buf_p[j])
+            buf_g[j] = m
+        m = buf_p[b0 + s - 1]
+        buf_h[b0 + s - 1] = m
+        for j in range(b0 + s - 2, b0 - 1, -1):
+            m = max(m, buf_p[j])
+            buf_h[j] = m
+    for i in range(N):                             # window p[i .. i + 2w] spans two blocks at most
         out[i] = max(buf_h[i], buf_g[i + s - 1])
 
 
@@ -172,8 +180,9 @@ def window_max_rows(V, w):  # pragma: no cover - compiled
         wm = max(wm, min(w[r], N))
     buf_g = np.empty(N + 4 * wm + 2)
     buf_h = np.empty(N + 4 * wm + 2)
+    buf_p = np.empty(N + 4 * wm + 2)
     for r in range(R):
-        _window_max_row(V[r], min(w[r], N), out[r], buf_g, buf_h)
+        _window_max_row(V[r], min(w[r], N), out[r], buf_g, buf_h, buf_p)
     return out
 
 
@@ -188,40 +197,52 @@ def segment_pass(a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_nu, nl_n
     the first point allows cell 0 only. Returns V (R, N).
 
     Cells whose incoming window max is -inf stay -inf without evaluating their lines
-    (the stage value there is finite or -inf, never +inf, so the sum is -inf anyway).
+    (the stage value there is finite or -inf, never +inf, so the sum is -inf anyway);
+    a margin is -inf outside its interval whatever the lines give, so the interval is
+    tested first. The loop runs cell by cell over all rows (a cell's lines stay in cache).
     """
     R = x_mu.shape[0]
     N = a_mu.shape[1]
-    V = np.empty((R, N))
-    W = np.empty(N)
+    V = np.full((R, N), -np.inf)
+    W = np.empty((R, N))
     wm = 0
     for i in range(w.shape[0]):
         for r in range(R):
             wm = max(wm, min(w[i, r], N))
     buf_g = np.empty(N + 4 * wm + 2)
     buf_h = np.empty(N + 4 * wm + 2)
-    k0 = order[0]
-    for r in range(R):
-        lim = 1 if start else n_comp[k0]
-        for j in range(N):
-            V[r, j] = -np.inf
-        for j in range(min(lim, n_comp[k0])):
-            mu = _margin(a_mu, b_mu, lo_mu, hi_mu, k0, j, nl_mu[k0], x_mu[r])
-            nu = _margin(a_nu, b_nu, lo_nu, hi_nu, k0, j, nl_nu[k0], x_nu[r])
-            V[r, j] = weight[k0] * mu if nu >= 0 else -np.inf
-    for i in range(1, order.shape[0]):
+    buf_p = np.empty(N + 4 * wm + 2)
+    for i in range(order.shape[0]):
         k = order[i]
         nc = n_comp[k]
-        for r in range(R):
-            _window_max_row(V[r], min(w[i, r], N), W, buf_g, buf_h)
-            for j in range(N):
+        if i == 0:
+            W[:, :] = 0.0
+            if start:
+                nc = min(nc, 1)
+        else:
+            for r in range(R):
+                _window_max_row(V[r], min(w[i, r], N), W[r], buf_g, buf_h, buf_p)
+        nm, nn, wk = nl_mu[k], nl_nu[k], weight[k]
+        for j in range(N):
+            if j >= nc:
+                for r in range(R):
+                    V[r, j] = -np.inf
+                continue
+            lm, hm, ln, hn = lo_mu[k, j], hi_mu[k, j], lo_nu[k, j], hi_nu[k, j]
+            for r in range(R):
                 v = -np.inf
-                if j < nc and W[j] > -np.inf:
-                    mu = _margin(a_mu, b_mu, lo_mu, hi_mu, k, j, nl_mu[k], x_mu[r])
-                    if mu > -np.inf:
-                        nu = _margin(a_nu, b_nu, lo_nu, hi_nu, k, j, nl_nu[k], x_nu[r])
-                        if nu >= 0:
-                            v = weight[k] * mu + W[j]
+                x = x_mu[r]
+                if W[r, j] > -np.inf and x >= lm and x <= hm:
+                    m = np.inf
+                    for l in range(nm):
+                        m = min(m, a_mu[k, j, l] - b_mu[k, j, l] * x)
+                    y = x_nu[r]
+                    if m >= 0 and y >= ln and y <= hn:
+                        q = np.inf
+                        for l in range(nn):
+                            q = min(q, a_nu[k, j, l] - b_nu[k, j, l] * y)
+                        if q >= 0:
+                            v = wk * m if i == 0 else wk * m + W[r, j]
                 V[r, j] = v
     return V
 

@@ -16,7 +16,7 @@ import numpy as np
 from mcdpr_sim.robot import Robot, load_robot
 
 from . import figures
-from .convergence import grid_convergence
+from .convergence import exact_steps, grid_convergence
 from .export import plan_dict, write_plan
 from .maps import build_maps
 from .planner import plan_task
@@ -25,7 +25,9 @@ from .task import Task, default_task
 QUICK_RHO_STEP = 0.01          # m: quick mode (tests, smoke runs)
 QUICK_T_STEP = 0.5             # s
 DISPLAY_RHO_STEP = 0.005       # m: full-range maps drawn in Figs. 6-8
-CONVERGENCE_STEPS = (0.008, 0.004, 0.002, 0.001, 0.0005)   # m
+#: m: fixed steps of the convergence study (windows floor: results move with h); the exact-window
+#: steps h* and h* / 2 (``planners.convergence.exact_steps``) are added to them.
+CONVERGENCE_STEPS = (0.004, 0.002, 0.001, 0.0005)
 
 
 def robot_for(task: Task) -> Robot:
@@ -93,7 +95,7 @@ def run_paper_case(out_dir, quick: bool = False, task: Task | None = None, progr
             "mu_min": float(sc.mu.min()), "nu_min": float(sc.nu.min()),
         }
     if convergence if convergence is not None else not quick:
-        steps = CONVERGENCE_STEPS if not quick else (0.02, 0.01)
+        steps = (CONVERGENCE_STEPS if not quick else (0.02, 0.01)) + exact_steps(robot, task)
         summary["convergence"] = [r.as_dict() for r in grid_convergence(robot, task, steps)]
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
