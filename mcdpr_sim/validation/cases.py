@@ -62,8 +62,9 @@ PHI_MAX = 0.3                      # rad
 
 _ROOT = Path(__file__).resolve().parents[2]
 #: Modules whose source defines a case result (hashed into code_version).
-_CODE = ("mcdpr_sim/*.py", "mcdpr_sim/validation/cases.py", "mcdpr_sim/validation/static.py",
-         "mcdpr_sim/validation/trajectory.py", "mcdpr_sim/validation/margins.py", "planners/*.py")
+_CODE = {"static": ("mcdpr_sim/*.py", "mcdpr_sim/validation/cases.py", "mcdpr_sim/validation/static.py",
+                    "mcdpr_sim/validation/margins.py", "planners/*.py"),
+         "trajectory": ("mcdpr_sim/validation/trajectory.py",)}
 
 
 @lru_cache(maxsize=None)
@@ -73,10 +74,10 @@ def robot_named(name: str) -> Robot:
 
 
 @lru_cache(maxsize=None)
-def code_version() -> str:
-    """SHA-256 (first 16 hex) of the source that computes case results, and the MuJoCo version."""
+def code_version(kind: str = "static") -> str:
+    """SHA-256 (first 16 hex) of the source that computes a case result of this kind, and the MuJoCo version."""
     h = hashlib.sha256(mujoco.__version__.encode())
-    for pattern in _CODE:
+    for pattern in _CODE["static"] + (_CODE["trajectory"] if kind == "trajectory" else ()):
         for p in sorted(_ROOT.glob(pattern)):
             h.update(p.relative_to(_ROOT).as_posix().encode())
             h.update(p.read_bytes())
@@ -131,7 +132,7 @@ def case_key(case) -> str:
     if case.kind == "trajectory":
         d.pop("plan_path")                     # the plan's content (sha) matters, not where it lies
     robot_file = (ROBOTS_DIR / f"{case.robot}.toml").read_bytes()
-    blob = json.dumps(d, sort_keys=True).encode() + hashlib.sha256(robot_file).digest() + code_version().encode()
+    blob = json.dumps(d, sort_keys=True).encode() + hashlib.sha256(robot_file).digest() + code_version(case.kind).encode()
     return hashlib.sha256(blob).hexdigest()[:24]
 
 

@@ -294,10 +294,12 @@ def write_report(out_dir, summary: dict, results: list[dict]) -> Path:
           "in each case's JSON). A distribution with a tipping safety margin would avoid this.",
           "- Along trajectories the analytic tipping moments (paper Eq. 7) are static: while the active base "
           "accelerates, the d'Alembert moment m_b h a of its own mass changes the foot forces by up to about "
-          "m_b h a (150 kg x 0.35 m x ~2 m/s^2 = 100 N m at the smoothed speed changes). Adding it closes the gap "
-          "(second number in the table). The worst remaining errors sit at the base's start and stop (t = 0 and the "
-          "junction): the base pitches on its soft contacts while its drive accelerates it, a dynamic transient the "
-          "static Eq. 7 does not describe; the 95th percentile shows the steady agreement.", ""]
+          "m_b h a (150 kg x 0.35 m x ~2 m/s^2 = 100 N m at the smoothed speed changes). The worst errors (table: "
+          "up to about the weight moment) sit at the base's start and stop: the base pitches on its soft contacts "
+          "while its drive accelerates it, a dynamic transient that neither static Eq. 7 nor the rigid-body "
+          "correction m_b h a (which does not reduce the maximum) describes; the 95th percentile shows the steady "
+          "agreement. Static tipping predictions are therefore valid for a driven base only away from its "
+          "acceleration phases (an open item: a dynamic tipping margin).", ""]
     L += ["## Figures", ""] + [f"![{f}]({f})" for f in figs]
     L += ["", "## Reproduce", "", "```", "python -m mcdpr_sim.validation [--quick] [--workers N] [--out renders/validation]",
           "```", "", f"Runtime: {summary.get('runtime_s', {})}", "",

@@ -3,8 +3,8 @@
 Plans (``trajectory_cases``): the planner (``planners.planner.plan_task``, paper case,
 default robot) gives its Pareto selection P1-P3, exported as is (no events
 expected). Plans outside the feasible time set keep P1's path and base scheme and
-shorten the second segment (t2 below the planner's t2_min; the base does not move
-on segment 2, so its speed bound still holds); mu and nu are recomputed at every
+shorten the second segment (t2 below the planner's t2_min; the base holds on segment
+2 at its junction position, so its speed bound still holds); mu and nu are recomputed at every
 path point (``aws.capacity_margin``, ``ats.twist_margin``) and the plan is written
 with the planner's exporter.
 
@@ -80,10 +80,14 @@ def trajectory_cases(plan_dir, quick: bool, labels=("P1", "P2", "P3"), short_t2=
         times = (base.times[0], float(t2))
         tr = trajectory(samples, times, task.dwell)
         rho = np.broadcast_to(robot.default_rho(), (samples.n_points, robot.n_bases)).copy()
-        rho[:, j] = base.beta
+        # Segment 1's base scheme; the base holds on segment 2 (a shorter t2 must not speed it up).
+        k1 = int(samples.first[1])
+        beta = base.beta.copy()
+        beta[k1:] = beta[k1 - 1]
+        rho[:, j] = beta
         mu = capacity_margin(robot, rho, tr.pose, tr.wrench).mu
         nu = twist_margin(robot, rho, tr.pose, tr.twist)
-        sc = dataclasses.replace(base, times=times, mu=mu, nu=nu, f2=float("nan"))
+        sc = dataclasses.replace(base, times=times, beta=beta, mu=mu, nu=nu, f2=float("nan"))
         label = f"{res.selection[0].label}_t2_{t2:.2f}s"
         p = plan_dict(robot, task, samples, sc, res.maps.rho_step, label=label)
         p["objectives"]["f2"] = None
