@@ -7,6 +7,8 @@ the large temporaries; ``tests/test_planner_kernels.py`` compares them:
   margin lines in x, the feasible interval, the exact two-stage pruning);
 * ``segment_pass``    = ``planners.timesets.segment_values_reference`` (stage
   values from the lines, the speed-bounded window max, one pass per segment time);
+* ``evaluate_lines``  = ``planners.maps.MarginLines.evaluate_reference`` (margins of given
+  points at given times from their lines);
 * ``window_max_rows`` = ``planners.dp.window_max`` (van Herk / Gil-Werman, O(N) per row);
 * ``pair_max``        = ``max_r (V1[i, r] + U2[j, r])`` over all (i, j).
 
@@ -259,4 +261,27 @@ def pair_max(V1, U2):  # pragma: no cover - compiled
             for r in range(N):
                 best = max(best, V1[i, r] + U2[j, r])
             out[i, j] = best
+    return out
+
+
+@numba.njit(cache=True)
+def evaluate_lines(a, b, lo, hi, nl, k, x, n_cols):  # pragma: no cover - compiled
+    """``MarginLines.evaluate_reference``: out[t, i, j] = min_l (a - b x_t) at cell (k_i, j) if
+    x_t in [lo, hi] and the minimum is >= 0, else -inf; cells j >= n_cols are -inf.
+
+    a, b (K, N, L), lo, hi (K, N), nl (K,) lines in use per point, k (n,), x (m,).
+    """
+    m_, n = x.shape[0], k.shape[0]
+    N = a.shape[1]
+    out = np.full((m_, n, N), -np.inf)
+    for i in range(n):
+        kk = k[i]
+        for j in range(n_cols):
+            for t in range(m_):
+                xt = x[t]
+                q = np.inf
+                for l in range(nl[kk]):
+                    q = min(q, a[kk, j, l] - b[kk, j, l] * xt)
+                if xt >= lo[kk, j] and xt <= hi[kk, j] and q >= 0:
+                    out[t, i, j] = q
     return out

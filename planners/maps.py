@@ -75,19 +75,33 @@ class MarginLines:
         """x = T^-power for segment times T (...) in s."""
         return np.asarray(T, float) ** (-self.power)
 
-    def evaluate(self, k: np.ndarray, T: np.ndarray, n_cols: int | None = None) -> np.ndarray:
-        """Margins [m, n, N] at points k (n,) for times T (m,) s; -inf where infeasible.
-
-        n_cols : evaluate only the first n_cols cells (the others are returned as -inf).
-
-        Raises ValueError if a time lies outside the range the lines were pruned for.
-        """
+    def _x_checked(self, T) -> np.ndarray:
         x = self.x_of(np.atleast_1d(T))
         lo, hi = self.x_range
         if np.any(x < lo * (1 - 1e-12)) or np.any(x > hi * (1 + 1e-12)):
             raise ValueError(f"segment times {np.atleast_1d(T).tolist()} s lie outside the range the maps "
                              f"were built for (x = T^-{self.power} in [{lo:.6g}, {hi:.6g}]); rebuild the maps "
                              "with that time range")
+        return x
+
+    def evaluate(self, k: np.ndarray, T: np.ndarray, n_cols: int | None = None) -> np.ndarray:
+        """Margins [m, n, N] at points k (n,) for times T (m,) s; -inf where infeasible.
+
+        n_cols : evaluate only the first n_cols cells (the others are returned as -inf).
+        Computed by the compiled ``planners._kernels.evaluate_lines`` (bit-identical to
+        ``evaluate_reference``).
+
+        Raises ValueError if a time lies outside the range the lines were pruned for.
+        """
+        x = self._x_checked(T)
+        N = self.a.shape[1]
+        c = N if n_cols is None else max(1, min(int(n_cols), N))
+        return _k.evaluate_lines(self.a, self.b, self.x_lo, self.x_hi, self.n_lines.astype(np.int64),
+                                 np.ascontiguousarray(np.atleast_1d(k), np.int64), np.ascontiguousarray(x), c)
+
+    def evaluate_reference(self, k: np.ndarray, T: np.ndarray, n_cols: int | None = None) -> np.ndarray:
+        """``evaluate`` in numpy (the definition)."""
+        x = self._x_checked(T)
         L = max(int(self.n_lines[k].max(initial=1)), 1)
         N = self.a.shape[1]
         c = N if n_cols is None else max(1, min(int(n_cols), N))

@@ -109,6 +109,16 @@ def test_segment_passes_equal_numpy_reference(reduced):
         segment_values(maps, 0, np.array([0.01]), V, forward=True)
 
 
+def test_evaluate_equals_numpy_reference(reduced):
+    task, maps = reduced
+    rng = np.random.default_rng(6)
+    for lines, T in [(maps.mu, task.time_grid(0)), (maps.nu, task.time_grid(1)[::3])]:
+        for n_cols in [None, 1, 37]:
+            k = rng.integers(0, maps.samples.n_points, 5)
+            ref = lines.evaluate_reference(k, T, n_cols)
+            assert np.array_equal(lines.evaluate(k, T, n_cols), ref) and np.isfinite(ref).any()
+
+
 def test_default_step_makes_every_window_exact():
     task = default_task()
     h = exact_rho_step(ROBOT, task)
