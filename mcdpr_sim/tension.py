@@ -623,8 +623,9 @@ class FastDistributor:
         rho, pose, w = rho_, pose_, w_
         if rho.shape == (self._p,) and pose.shape == (3,) and w.shape == (3,) and ref.shape == (4,):
             out = np.empty(7 + self._m)
-            ok, res, viol, mask = self._kernel(np.ascontiguousarray(rho), np.ascontiguousarray(pose),
-                                               np.ascontiguousarray(w), np.ascontiguousarray(ref),
+            # Writable copies: the kernel types its inputs together, and a read-only view (a
+            # broadcast row, say) would not match the others.
+            ok, res, viol, mask = self._kernel(np.array(rho), np.array(pose), np.array(w), np.array(ref),
                                                *self._consts, out)
             if ok:
                 # = TensionSolution(status=..., ...), without the frozen dataclass's per-field setattr.

@@ -328,3 +328,15 @@ def test_compiled_scalar_path_defers_odd_inputs_to_the_numpy_path():
         distribute(robot, rho, pose, w, tau_ref=[1.0, 2.0])
     with pytest.raises(ValueError, match="wrench"):
         distribute(robot, rho, pose, [0.0, 9.81])
+
+
+def test_fast_path_accepts_read_only_views():
+    """Broadcast rows (read-only views) take the compiled path like ordinary arrays."""
+    r = default_robot()
+    rho = np.broadcast_to(np.array([0.0, 2.0]), (3, 2))[0]
+    pose = np.broadcast_to(np.array([1.0, 1.0, 0.0]), (3, 3))[0]
+    w = np.broadcast_to(np.array([0.0, 9.81, 0.0]), (3, 3))[0]
+    for mode in (Mode.TIPPING, Mode.CLASSIC):
+        got = distribute(r, rho, pose, w, mode=mode)
+        ref = distribute(r, rho.copy(), pose.copy(), w.copy(), mode=mode)
+        np.testing.assert_allclose(got.tau, ref.tau, atol=1e-12)
