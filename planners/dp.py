@@ -148,7 +148,10 @@ def stage_weights(maps: EfficiencyMaps) -> np.ndarray:
 
 
 def step_cells(maps: EfficiencyMaps, times, rho_dot_max: float, dwell: float) -> np.ndarray:
-    """Cells [K] the base may move into each point: floor(rho_dot_max dt_k / h)."""
+    """Cells [K] the base may move into each point: floor(rho_dot_max dt_k / h).
+
+    On the default exact-window step (``planners.maps.exact_rho_step``) the floor is exact:
+    rho_dot_max dt_k / h is a whole number for every segment time of the task grid."""
     s = maps.samples
     T = np.asarray(times, float)[s.segment]
     dt = s.dtau * T

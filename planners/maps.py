@@ -20,7 +20,13 @@ Pruning (exact): the x range of the time grid, clipped to the feasible interval,
 is cut into pieces [u0, u1]; on a piece the lower envelope E(x) <= U :=
 min_l max(f_l(u0), f_l(u1)), so a line whose minimum over the piece exceeds U is
 never the minimum there. Lines dropped on every piece are dropped; typically a
-few of the ~32 AWS half-spaces survive.
+few of the ~32 AWS half-spaces survive. The survivors then pass an exact envelope
+test (``_on_envelope``). ``lines_reference`` is the numpy definition of the fold and
+both stages; ``_lines`` runs the compiled ``planners._kernels.fold_lines``
+(bit-identical, tested), and ``MarginLines.evaluate`` the compiled evaluation.
+
+Grid: rho_2 = rho_min + i h with h = ``exact_rho_step`` (every speed-bound window a
+whole number of cells) unless the task or the caller gives a step.
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 
 Knobs at the top. ``run_paper_case(out_dir)`` writes under ``out_dir``:
 ``fig4_time_sets.png``, ``fig5_pareto.png``, ``fig6_map_P1.png`` .. ``fig8_map_P3.png``,
-``base_trajectory.png``, ``plans/P1.json`` .. ``plans/P3.json``, ``summary.json``.
+``base_trajectory.png``, ``plans/P1.json`` .. ``plans/P3.json``, ``summary.json`` and, with
+the convergence study, ``convergence.txt`` (``planners.convergence.convergence_table``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 from mcdpr_sim.robot import Robot, load_robot
 
 from . import figures
-from .convergence import exact_steps, grid_convergence
+from .convergence import convergence_table, exact_steps, grid_convergence, windows_exact
 from .export import plan_dict, write_plan
 from .maps import build_maps
 from .planner import plan_task
@@ -76,6 +77,7 @@ def run_paper_case(out_dir, quick: bool = False, task: Task | None = None, progr
 
     summary = {
         "robot": robot.name, "task": task.name, "rho_step_m": res.maps.rho_step, "t_step_s": task.t_step,
+        "rho_step_exact_windows": windows_exact(robot, task, res.maps.rho_step),
         "configurations": res.maps.n_configurations,
         "t1_min_s": ts.t1_min, "t2_min_s": ts.t2_min,
         "feasible_pairs": int(ts.feasible.sum()), "pairs": int(ts.feasible.size),
@@ -96,6 +98,8 @@ def run_paper_case(out_dir, quick: bool = False, task: Task | None = None, progr
         }
     if convergence if convergence is not None else not quick:
         steps = (CONVERGENCE_STEPS if not quick else (0.02, 0.01)) + exact_steps(robot, task)
-        summary["convergence"] = [r.as_dict() for r in grid_convergence(robot, task, steps)]
+        rows = grid_convergence(robot, task, steps)
+        summary["convergence"] = [r.as_dict() for r in rows]
+        (out / "convergence.txt").write_text(convergence_table(rows) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
