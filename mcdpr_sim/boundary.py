@@ -45,25 +45,47 @@ def _row_name(robot: Robot, row: int, k: np.ndarray, n_tip: int) -> tuple[str, s
     return f"{robot.cables[c].name} {'upper' if upper else 'lower'}", "saturation" if upper else "slack"
 
 
-def ray_exit(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, direction: np.ndarray,
-             *, tipping: bool = True) -> RayExit:
-    """Exit of the ray w0 + s d (s >= 0) from the AWS at one configuration (rho (p,), pose (3,))."""
+def ray_exits(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, direction: np.ndarray,
+              *, tipping: bool = True) -> list[RayExit]:
+    """Every AWS facet the ray w0 + s d crosses at s > 0, by increasing s (one configuration).
+
+    The first is where the ray leaves the AWS; the runner-up tells how close the ray
+    passes to an edge where two facets meet. Empty when the AWS is not OK or the ray
+    never leaves.
+    """
     A = aws(robot, rho, pose, tipping=tipping, exact=True)
     w0, d = np.asarray(w0, float), np.asarray(direction, float)
     if A.status != Status.OK:
-        return RayExit(0.0, w0.copy(), (), (), int(A.status))
+        return []
     N, h = A.halfspaces.normals, A.halfspaces.offsets
     nd = N @ d
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.where(np.isfinite(h) & (nd > 1e-12), (h - N @ w0) / nd, np.inf)
-    l = int(np.argmin(s))
-    if not np.isfinite(s[l]):
-        return RayExit(np.inf, w0.copy(), (), (), int(A.status))
     ts = tension_set(robot, rho, pose, tipping)
     k, _ = kernel_vector(ts.W)
     n_tip = ts.G.shape[-2]
     m = 2 * robot.n_cables + n_tip
-    rows = (l,) if l < m else tuple(_fm_pairs(robot.n_cables, n_tip)[l - m])
-    named = [_row_name(robot, int(r), k, n_tip) for r in rows]
-    return RayExit(float(s[l]), w0 + s[l] * d, tuple(n for n, _ in named), tuple(kd for _, kd in named),
-                   int(A.status))
+    pairs = _fm_pairs(robot.n_cables, n_tip)
+    out = []
+    for l in np.argsort(s, kind="stable"):
+        if not np.isfinite(s[l]):
+            break
+        rows = (int(l),) if l < m else tuple(int(r) for r in pairs[l - m])
+        named = [_row_name(robot, r, k, n_tip) for r in rows]
+        out.append(RayExit(float(s[l]), w0 + s[l] * d, tuple(n for n, _ in named), tuple(kd for _, kd in named),
+                           int(A.status)))
+    return out
+
+
+def ray_exit(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, direction: np.ndarray,
+             *, tipping: bool = True) -> RayExit:
+    """Exit of the ray w0 + s d (s >= 0) from the AWS at one configuration (rho (p,), pose (3,)).
+
+    s_star = 0 with the AWS status when the AWS is degenerate; inf when the ray never leaves.
+    """
+    exits = ray_exits(robot, rho, pose, w0, direction, tipping=tipping)
+    if exits:
+        return exits[0]
+    status = int(aws(robot, rho, pose, tipping=tipping).status)
+    w0 = np.asarray(w0, float).copy()
+    return RayExit(0.0 if status != Status.OK else np.inf, w0, (), (), status)

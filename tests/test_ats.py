@@ -1,7 +1,6 @@
 """Available Twist Set and twist margin nu: sampled joint velocities, LP, exactness."""
 
 import numpy as np
-import pytest
 from scipy.optimize import linprog
 
 from mcdpr_sim.ats import ats, cable_rates, kinematic_matrices, twist_margin

@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .cases import GROUPS, StaticCase, TrajectoryCase, case_key, sample_static_cases
+from .cases import GROUPS, StaticCase, case_key, sample_static_cases
 from .static import run_static_case
 
 DEFAULT_OUT = Path(__file__).resolve().parents[2] / "renders" / "validation"

@@ -36,8 +36,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from mcdpr_sim.aws import Status, aws, kernel_vector, tension_set, _fm_pairs
-from mcdpr_sim.boundary import _row_name, ray_exit
+from mcdpr_sim.boundary import ray_exit, ray_exits
 from mcdpr_sim.events import Cause
 from mcdpr_sim.robot import Robot
 from mcdpr_sim.sim import run_scenario
@@ -99,30 +98,10 @@ class BoundaryRamp:
 
 
 def facet_exits(robot: Robot, rho, pose, w0, d, *, tipping: bool = True) -> list[tuple[float, tuple[str, ...]]]:
-    """Every AWS facet the ray w0 + s d crosses at s > 0, as (s, tight row names), by increasing s.
-
-    The same facets and row naming as ``boundary.ray_exit`` (its first entry), ranked,
-    so that the runner-up tells how close the ray passes to an edge.
-    """
-    A = aws(robot, np.asarray(rho, float), np.asarray(pose, float), tipping=tipping, exact=True)
-    if A.status != Status.OK:
-        return []
-    N, h = A.halfspaces.normals, A.halfspaces.offsets
-    nd = N @ d
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(np.isfinite(h) & (nd > 1e-12), (h - N @ w0) / nd, np.inf)
-    ts = tension_set(robot, np.asarray(rho, float), np.asarray(pose, float), tipping)
-    k, _ = kernel_vector(ts.W)
-    n_tip = ts.G.shape[-2]
-    m = 2 * robot.n_cables + n_tip
-    pairs = _fm_pairs(robot.n_cables, n_tip)
-    out = []
-    for l in np.argsort(s):
-        if not np.isfinite(s[l]):
-            break
-        rows = (int(l),) if l < m else tuple(int(r) for r in pairs[l - m])
-        out.append((float(s[l]), tuple(sorted(_row_name(robot, r, k, n_tip)[0] for r in rows))))
-    return out
+    """Every AWS facet the ray w0 + s d crosses at s > 0, as (s, sorted tight row names), by
+    increasing s (``boundary.ray_exits``): the runner-up tells how close the ray passes to an edge."""
+    return [(e.s_star, tuple(sorted(e.constraints)))
+            for e in ray_exits(robot, np.asarray(rho, float), np.asarray(pose, float), w0, d, tipping=tipping)]
 
 
 def kind_of(row: str) -> str:
@@ -260,7 +239,7 @@ def _foot_check(robot: Robot, res, ramp: BoundaryRamp, rows: list[str], step: in
     for r in rows:
         if kind_of(r) != "tipping":
             continue
-        base, about = r.split()[0], r.split()[1]
+        base = r.split()[0]
         j = robot.base_index(base)
         foot = lifted_foot(r)
         col = names["foot_right" if foot == "right" else "foot_left"][j]
