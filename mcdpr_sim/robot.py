@@ -13,13 +13,14 @@ base 1's cables first, then base 2's (tau11, tau21, tau12, tau22 in the paper).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .tomlfile import read_toml
 
 ROLES = ("passive", "active")
 
@@ -344,14 +345,7 @@ def robot_from_dict(data: dict, source: str = "") -> Robot:
 
 def load_robot(path: str | Path) -> Robot:
     """Load a robot description from a TOML file (SI units). Raises RobotFileError."""
-    path = Path(path)
-    if not path.is_file():
-        raise RobotFileError(f"{path}: no such robot file; give the path of a .toml robot description "
-                             f"(e.g. scenarios/robots/planar_fastkit.toml)")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise RobotFileError(f"{path}: not valid TOML ({exc}); fix the syntax at that line") from None
+    data = read_toml(path, RobotFileError, "robot", "scenarios/robots/planar_fastkit.toml")
     try:
         return robot_from_dict(data, source=str(path))
     except RobotFileError as exc:

@@ -35,12 +35,13 @@ Example (``scenarios/tasks/paper_pick_place.toml``)::
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mcdpr_sim.tomlfile import read_toml
 
 TIME_LAWS = ("quintic",)
 SAMPLINGS = ("time", "path")
@@ -249,14 +250,7 @@ def task_from_dict(data: dict, source: str = "") -> Task:
 
 def load_task(path: str | Path) -> Task:
     """Load a task from a TOML file (SI units). Raises TaskFileError naming the field."""
-    path = Path(path)
-    if not path.is_file():
-        raise TaskFileError(f"{path}: no such task file; give the path of a .toml task "
-                            f"(e.g. scenarios/tasks/paper_pick_place.toml)")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise TaskFileError(f"{path}: not valid TOML ({exc}); fix the syntax at that line") from None
+    data = read_toml(path, TaskFileError, "task", "scenarios/tasks/paper_pick_place.toml")
     try:
         return task_from_dict(data, source=str(path))
     except TaskFileError as exc:

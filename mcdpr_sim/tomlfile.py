@@ -1,0 +1,20 @@
+"""Reading the project's TOML input files with errors that name the file and the fix."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+
+def read_toml(path: str | Path, error: type[ValueError], kind: str, example: str) -> dict:
+    """Parsed TOML of ``path``; ``error`` (e.g. RobotFileError) if it is missing or not TOML.
+
+    kind: what the file is ("robot", "task"), example: a path to suggest.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{path}: no such {kind} file; give the path of a .toml {kind} file (e.g. {example})")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML ({exc}); fix the syntax at that line") from None
