@@ -358,6 +358,83 @@ def eliminate_scalar(A, b, d, pairs):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def config_rows(rho, pose, exit_local, attach_local, cable_base, contact_x, cog_x, weight, tipping, min_length,
+                W, G, h, ex0, ex1, u0, u1):  # pragma: no cover - compiled
+    """W, unit tipping rows G tau <= h of one configuration (``aws.tension_set``), in place.
+
+    Same order of operations as ``geometry.cable_geometry``, ``wrench_matrix_from`` and
+    ``statics.tipping_halfspaces_from``. W (3, q), G (2p, q) zeroed by the caller (or
+    (0, q) without tipping), h (2p,), scratch ex0, ex1, u0, u1 (q,): world exit points
+    and unit vectors (zero for a degenerate cable). Returns True if a cable is
+    shorter than min_length (its direction is then zero).
+    """
+    q = exit_local.shape[0]
+    p = rho.shape[0]
+    c = np.cos(pose[2])
+    s = np.sin(pose[2])
+    degenerate = False
+    for i in range(q):                           # geometry.cable_geometry, wrench_matrix_from
+        a0, a1 = attach_local[i, 0], attach_local[i, 1]
+        r0 = c * a0 + (-s) * a1
+        r1 = s * a0 + c * a1
+        ex0[i] = exit_local[i, 0] + rho[cable_base[i]]
+        ex1[i] = exit_local[i, 1]
+        v0 = ex0[i] - (pose[0] + r0)
+        v1 = ex1[i] - (pose[1] + r1)
+        length = math.sqrt(v0 * v0 + v1 * v1)
+        if length < min_length:
+            degenerate = True
+            u0[i] = 0.0
+            u1[i] = 0.0
+        else:
+            u0[i] = v0 / length
+            u1[i] = v1 / length
+        W[0, i] = u0[i]
+        W[1, i] = u1[i]
+        W[2, i] = r0 * u1[i] - r1 * u0[i]
+    if tipping:                                  # statics.tipping_halfspaces_from, unit rows
+        for j in range(p):
+            cl = rho[j] + contact_x[j, 0]
+            cr = rho[j] + contact_x[j, 1]
+            gx = rho[j] + cog_x[j]
+            h[2 * j] = -(-(gx - cl) * weight[j])
+            h[2 * j + 1] = -(gx - cr) * weight[j]
+            for i in range(q):
+                if cable_base[i] == j:
+                    G[2 * j, i] = (cl - ex0[i]) * u1[i] - (-ex1[i]) * u0[i]
+                    G[2 * j + 1, i] = -((cr - ex0[i]) * u1[i] - (-ex1[i]) * u0[i])
+        for r in range(2 * p):
+            nr = 0.0
+            for i in range(q):
+                nr += G[r, i] * G[r, i]
+            nr = math.sqrt(nr)
+            sc = 1.0 / (nr if nr > 0 else 1.0)
+            for i in range(q):
+                G[r, i] = G[r, i] * sc
+            h[r] = h[r] * sc
+    return degenerate
+
+
+@numba.njit(cache=True)
+def tension_rows(rho, pose, exit_local, attach_local, cable_base, contact_x, cog_x, weight, tipping,
+                 min_length):  # pragma: no cover - compiled
+    """``config_rows`` over a batch: rho (B, p), pose (B, 3) -> W (B, 3, q), G (B, 2p or 0, q),
+    h (B, 2p or 0), degenerate (B,)."""
+    B, p = rho.shape
+    q = exit_local.shape[0]
+    t = 2 * p if tipping else 0
+    W = np.empty((B, 3, q))
+    G = np.zeros((B, t, q))
+    h = np.zeros((B, t))
+    degenerate = np.zeros(B, np.bool_)
+    ex0, ex1, u0, u1 = np.empty(q), np.empty(q), np.empty(q), np.empty(q)
+    for n in range(B):
+        degenerate[n] = config_rows(rho[n], pose[n], exit_local, attach_local, cable_base, contact_x, cog_x,
+                                    weight, tipping, min_length, W[n], G[n], h[n], ex0, ex1, u0, u1)
+    return W, G, h, degenerate
+
+
+@numba.njit(cache=True)
 def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, contact_x, cog_x, weight,
                        tau_min, tau_max, tipping, min_length, singular_tol, parallel_tol, active_tol,
                        out):  # pragma: no cover - compiled
@@ -388,50 +465,11 @@ def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, 
     ex1 = np.empty(4)
     u0 = np.empty(4)
     u1 = np.empty(4)
-    c = np.cos(pose[2])
-    s = np.sin(pose[2])
-    degenerate = False
-    for i in range(4):                           # geometry.cable_geometry, wrench_matrix_from
-        a0, a1 = attach_local[i, 0], attach_local[i, 1]
-        r0 = c * a0 + (-s) * a1
-        r1 = s * a0 + c * a1
-        ex0[i] = exit_local[i, 0] + rho[cable_base[i]]
-        ex1[i] = exit_local[i, 1]
-        v0 = ex0[i] - (pose[0] + r0)
-        v1 = ex1[i] - (pose[1] + r1)
-        length = math.sqrt(v0 * v0 + v1 * v1)
-        if length < min_length:
-            degenerate = True
-            length = 1.0
-        u0[i] = v0 / length
-        u1[i] = v1 / length
-        W[0, i] = u0[i]
-        W[1, i] = u1[i]
-        W[2, i] = r0 * u1[i] - r1 * u0[i]
-    if degenerate:
-        return False, 0.0, 0.0, 0
     G = np.zeros((t, 4))
     h = np.empty(t)
-    if tipping:                                  # statics.tipping_halfspaces_from, unit rows
-        for j in range(p):
-            cl = rho[j] + contact_x[j, 0]
-            cr = rho[j] + contact_x[j, 1]
-            gx = rho[j] + cog_x[j]
-            h[2 * j] = -(-(gx - cl) * weight[j])
-            h[2 * j + 1] = -(gx - cr) * weight[j]
-            for i in range(4):
-                if cable_base[i] == j:
-                    G[2 * j, i] = (cl - ex0[i]) * u1[i] - (-ex1[i]) * u0[i]
-                    G[2 * j + 1, i] = -((cr - ex0[i]) * u1[i] - (-ex1[i]) * u0[i])
-        for r in range(t):
-            nr = 0.0
-            for i in range(4):
-                nr += G[r, i] * G[r, i]
-            nr = math.sqrt(nr)
-            sc = 1.0 / (nr if nr > 0 else 1.0)
-            for i in range(4):
-                G[r, i] = G[r, i] * sc
-            h[r] = h[r] * sc
+    if config_rows(rho, pose, exit_local, attach_local, cable_base, contact_x, cog_x, weight, tipping, min_length,
+                   W, G, h, ex0, ex1, u0, u1):
+        return False, 0.0, 0.0, 0
     # Closed form (tension._closed_form_fast): kernel by cofactors, particular solution by Cramer.
     kk = np.empty(4)
     kk[0] = _det3(W[0, 1], W[1, 1], W[2, 1], W[0, 2], W[1, 2], W[2, 2], W[0, 3], W[1, 3], W[2, 3])

@@ -41,10 +41,9 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from . import _kernels
-from .geometry import cable_geometry, wrench_matrix_from
+from .geometry import MIN_CABLE_LENGTH
 from .polytope import HalfSpaces, as_vertex_sets, eliminate_scalar, enumerate_vertices, facet_mask, is_flat
 from .robot import Robot
-from .statics import tipping_halfspaces_from
 
 
 class Status(IntEnum):
@@ -99,22 +98,25 @@ class TensionSet:
 
 
 def tension_set(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool = True) -> TensionSet:
-    """Tension limits and, when ``tipping``, base equilibrium at configurations (rho, pose)."""
+    """Tension limits and, when ``tipping``, base equilibrium at configurations (rho, pose).
+
+    W and the unit tipping rows come from a compiled loop (``_kernels.tension_rows``) that
+    follows ``geometry.cable_geometry`` and ``statics.tipping_halfspaces_from`` step by step
+    (tests compare them); a row whose arms all vanish keeps its bare sign test 0 <= h.
+    """
     a = robot.arrays
-    q = robot.n_cables
-    geo = cable_geometry(robot, rho, pose)
-    batch = geo.length.shape[:-1]
-    if tipping:
-        ths = tipping_halfspaces_from(robot, rho, geo)
-        # Unit rows; a row whose arms all vanish keeps its bare sign test 0 <= h.
-        n = np.sqrt((ths.G * ths.G).sum(-1))
-        s = 1.0 / np.where(n > 0, n, 1.0)
-        G, h = ths.G * s[..., None], ths.h * s
-    else:
-        G, h = np.zeros(batch + (0, q)), np.zeros(batch + (0,))
-    return TensionSet(W=wrench_matrix_from(geo), tau_min=np.broadcast_to(a.tau_min, batch + (q,)),
-                      tau_max=np.broadcast_to(a.tau_max, batch + (q,)), G=G, h=h,
-                      degenerate_cable=geo.degenerate.any(-1))
+    q, p = robot.n_cables, robot.n_bases
+    rho, pose = np.asarray(rho, float), np.asarray(pose, float)
+    batch = np.broadcast_shapes(rho.shape[:-1], pose.shape[:-1])
+    n = int(np.prod(batch))
+    flat = lambda x, k: np.ascontiguousarray(np.broadcast_to(x, batch + (k,)).reshape(n, k))  # noqa: E731
+    W, G, h, degenerate = _kernels.tension_rows(
+        flat(rho, p), flat(pose, 3), a.exit_local, a.attach_local, a.cable_base, a.contact_x, a.cog_local[:, 0].copy(),
+        a.base_mass * a.gravity, bool(tipping), MIN_CABLE_LENGTH)
+    t = G.shape[1]
+    return TensionSet(W=W.reshape(batch + (3, q)), tau_min=np.broadcast_to(a.tau_min, batch + (q,)),
+                      tau_max=np.broadcast_to(a.tau_max, batch + (q,)), G=G.reshape(batch + (t, q)),
+                      h=h.reshape(batch + (t,)), degenerate_cable=degenerate.reshape(batch))
 
 
 def _det3(M: np.ndarray) -> np.ndarray:

@@ -189,3 +189,26 @@ def test_property_feasible_tensions_have_nonnegative_margin(rho2, xs, y, phi, ta
     ts = tension_set(_LIGHT, rho, pose)
     assume((ts.C @ tau <= ts.d).all())
     assert capacity_margin(_LIGHT, rho, pose, ts.W @ tau).mu >= -1e-9   # boundary round-off
+
+
+@pytest.mark.parametrize("tipping", [True, False])
+def test_compiled_tension_set_follows_the_numpy_geometry_and_statics(tipping):
+    """aws.tension_set (compiled) = geometry.cable_geometry + statics.tipping_halfspaces_from (numpy)."""
+    from mcdpr_sim.geometry import cable_geometry, wrench_matrix_from
+    from mcdpr_sim.statics import tipping_halfspaces_from
+    robot = variant(base_mass=8.0)
+    rho, pose = sample_configs(np.random.default_rng(40), 500)
+    pose[0] = [0.5, 2.1, 0.0]                      # one zero-length cable (corner on an exit)
+    rho[0] = [0.0, 2.0]
+    ts = tension_set(robot, rho, pose, tipping)
+    geo = cable_geometry(robot, rho, pose)
+    np.testing.assert_allclose(ts.W, wrench_matrix_from(geo), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(ts.degenerate_cable, geo.degenerate.any(-1))
+    assert ts.degenerate_cable[0] and not ts.degenerate_cable[1:].any()
+    if tipping:
+        ths = tipping_halfspaces_from(robot, rho, geo)
+        n = np.linalg.norm(ths.G, axis=-1, keepdims=True)
+        np.testing.assert_allclose(ts.G, ths.G / np.where(n > 0, n, 1.0), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(ts.h, ths.h / np.where(n > 0, n, 1.0)[..., 0], rtol=1e-14)
+    else:
+        assert ts.G.shape == (500, 0, 4)
