@@ -20,13 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError
 from .gl import check_requested_backend
-from .robot import ROBOTS_DIR, RobotFileError, load_robot
+from .robot import ROBOTS_DIR, load_robot
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-class UsageError(Exception):
+class UsageError(InputError):
     """Bad command-line input: the message is printed as one line."""
 
 
@@ -87,12 +88,13 @@ def cmd_simulate(a) -> int:
         raise UsageError(f"no such plan file {a.plan!r}; make one with `mcdpr plan` (renders/planner/plans/P1.json)")
     out = Path(a.out)
     res = run_plan(robot, a.plan, out=out)
-    err = res.tracking_error()
-    summary = {"log": str(res.path), "stop": res.stop.reason, "steps": int(len(res.log["time"])),
-               "tracking_error_max_m": float(err.max()) if err.size else None,
-               "mu_min_measured": float(res.log["mu"].min()) if res.log["mu"].size else None,
+    err, mu, t = res.tracking_error(), res.log["mu"], res.log["time"]
+    finite = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731  (JSON has no inf)
+    summary = {"log": str(res.path), "stop": res.stop.reason, "steps": int(len(t)),
+               "tracking_error_max_m": finite(err.max()) if err.size else None,
+               "mu_min_measured": finite(mu.min()) if mu.size else None,
                "events": [e.to_dict() for e in res.events],
-               "real_time_factor": float(res.log["time"][-1] - res.log["time"][0]) / res.timings["loop_s"]}
+               "real_time_factor": finite((t[-1] - t[0]) / res.timings["loop_s"]) if len(t) > 1 else None}
     if a.video:
         summary["video"] = str(render_run(robot, res.log, res.events, a.video, backend=a.gl).path)
     print(json.dumps(summary, indent=2))
@@ -112,6 +114,12 @@ def cmd_render(a) -> int:
     except (ValueError, OSError) as exc:
         raise UsageError(f"{a.log}: not a simulation log written by `mcdpr simulate` (.npz): "
                          f"{type(exc).__name__}") from None
+    from planners.export import robot_fingerprint
+
+    made_for = header.get("inputs", {}).get("robot_fingerprint")
+    if made_for != robot_fingerprint(robot):
+        raise UsageError(f"{a.log} was simulated with robot {header.get('inputs', {}).get('robot_name')!r}, not "
+                         f"{robot.name!r}; pass --robot with the robot of the run")
     events = [Event.from_dict(e) for e in header["events"]]
     out = Path(a.out) if a.out else Path(a.log).with_suffix(".mp4")
     res = render_run(robot, log, events, out, still=out.with_suffix(".png"), backend=a.gl, progress=True)
@@ -208,11 +216,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         check_requested_backend()           # before anything imports mujoco
         return args.fn(args)
-    except (UsageError, RobotFileError, FileNotFoundError, ValueError) as exc:
-        # ValueError: our input errors (PlanError, TaskFileError, ModelBuildError, RenderBackendError's kin)
-        print(f"mcdpr: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
+    except InputError as exc:             # robot/task/plan files, options, models: message names the fix
+        print(f"mcdpr: error: {exc}", file=sys.stderr)
         return 2
-    except RuntimeError as exc:            # e.g. no off-screen GL backend: the message names the package
+    except RuntimeError as exc:           # no off-screen GL backend: the message names the package
+        if type(exc).__name__ not in ("RenderBackendError", "GLBackendMissing"):
+            raise
         print(f"mcdpr: error: {exc}", file=sys.stderr)
         return 2
 

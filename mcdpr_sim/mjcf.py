@@ -60,6 +60,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .errors import InputError
 from . import frames
 from .geometry import cable_geometry, cross2
 from .robot import ROBOTS_DIR, Robot, load_robot
@@ -67,7 +68,7 @@ from .robot import ROBOTS_DIR, Robot, load_robot
 # --------------------------------------------------------------------------- errors
 
 
-class ModelBuildError(ValueError):
+class ModelBuildError(InputError):
     """A robot or configuration cannot be turned into a valid MuJoCo model.
 
     The message names the field (``rho[1]``, ``cables[2]``, ``pose``) and the fix.

@@ -39,11 +39,11 @@ creates the ``mujoco.egl`` or ``mujoco.osmesa`` context itself, and decides per 
   ``RenderBackendError`` where a child would be needed).
 
 When no candidate works, ``RenderBackendError`` names the missing system packages
-and the apt-get command (``SYSTEM_PACKAGES``).
+and the apt-get command (``gl.SYSTEM_PACKAGES``).
 
 Public API: ``RenderLog``, ``Event``, ``RenderResult``, ``RenderBackendError``,
 ``render_video``, ``render_still``, ``render_frames``, ``resolve_backends``,
-``process_backend``, ``probe_backend``, ``BACKENDS``, ``SYSTEM_PACKAGES``.
+``process_backend``, ``probe_backend``, ``BACKENDS`` (system packages: ``gl.SYSTEM_PACKAGES``).
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ import mujoco
 import numpy as np
 
 from . import frames
-from .gl import BACKENDS, SYSTEM_PACKAGES, install_hint, missing_libraries  # noqa: F401 (re-exported)
+from .gl import BACKENDS, install_hint, missing_libraries
 from .mjcf import model_index
 from .robot import Robot
 

@@ -20,12 +20,13 @@ from typing import Any
 
 import numpy as np
 
+from .errors import InputError
 from .tomlfile import read_toml
 
 ROLES = ("passive", "active")
 
 
-class RobotFileError(ValueError):
+class RobotFileError(InputError):
     """A robot description is malformed or inconsistent.
 
     The message names the offending field (``bases[1].mass``) and the fix.

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from mcdpr_sim.errors import InputError
 from mcdpr_sim.robot import Robot
 
 from .dp import Scheme
@@ -43,7 +44,7 @@ SCHEMA_VERSION = 1
 SPEED_TOL = 1e-9
 
 
-class PlanFileError(ValueError):
+class PlanFileError(InputError):
     """A plan file is malformed, of an unknown schema version, or made for another robot."""
 
 
@@ -137,10 +138,19 @@ def load_plan(path: str | Path, robot: Robot | None = None) -> dict[str, Any]:
         raise PlanFileError(f"{path}: schema_version {plan.get('schema_version')!r} is not supported "
                             f"(this reader knows {SCHEMA_VERSION}); re-export the plan")
     pts = plan.get("points", {})
-    K = len(pts.get("k", []))
+    if not isinstance(pts, dict):
+        raise PlanFileError(f"{path}: points must be a table of per-point lists, got {type(pts).__name__}; "
+                            "re-export the plan")
+    if not isinstance(plan.get("robot", {}), dict):
+        raise PlanFileError(f"{path}: robot must be a table (name, fingerprint), got "
+                            f"{type(plan['robot']).__name__}; re-export the plan")
+    k = pts.get("k", [])
+    K = len(k) if isinstance(k, list) else 0
     for key in ("time", "pose", "velocity", "acceleration", "rho", "beta", "mu", "nu"):
-        if len(pts.get(key, [])) != K or K == 0:
-            raise PlanFileError(f"{path}: points.{key} has {len(pts.get(key, []))} entries, expected {K} (> 0)")
+        v = pts.get(key, [])
+        if not isinstance(v, list) or len(v) != K or K == 0:
+            n = len(v) if isinstance(v, list) else type(v).__name__
+            raise PlanFileError(f"{path}: points.{key} has {n} entries, expected a list of {K} (> 0)")
     if robot is not None:
         check_robot(plan, robot, where=str(path))
     return plan

@@ -52,7 +52,6 @@ def run_paper_case(out_dir, quick: bool = False, task: Task | None = None, progr
     robot = robot_for(task)
     res = plan_task(robot, task, progress=progress)
     ts, fr, sel = res.time_sets, res.front, res.selection
-    v = robot.bases[robot.active_base].rho_dot_max
 
     plans, plan_paths = {}, {}
     for s in sel:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mcdpr_sim.errors import InputError
 from mcdpr_sim.robot import Robot
 
 from .dp import Scheme, solve
@@ -23,7 +24,7 @@ from .timesets import TimeSets, time_sets
 from .trajectory import path_samples
 
 
-class PlanningError(ValueError):
+class PlanningError(InputError):
     """No plan exists for this robot and task; the message says which points fail and why."""
 
 

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from mcdpr_sim.errors import InputError
 from mcdpr_sim.tomlfile import read_toml
 
 TIME_LAWS = ("quintic",)
@@ -48,7 +49,7 @@ SAMPLINGS = ("time", "path")
 TASKS_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "tasks"
 
 
-class TaskFileError(ValueError):
+class TaskFileError(InputError):
     """A task description is malformed; the message names the field and the fix."""
 
 

@@ -70,7 +70,6 @@ def segment_values_reference(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: f
     Stage values are evaluated one point at a time (memory: len(T) * N per point).
     This numpy version defines the result; ``segment_values`` computes it compiled.
     """
-    N = len(maps.rho_grid)
     k_all = maps.samples.points_of(seg)
     weight = stage_weights(maps)
     dtau = maps.samples.dtau

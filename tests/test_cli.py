@@ -60,3 +60,27 @@ def test_missing_gl_backend_names_the_package(tmp_path):
                          capture_output=True, text=True, env=env)
     assert res.returncode == 2, res.stderr
     assert "apt-get install -y libosmesa6" in res.stderr and "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize("body, needle", [
+    ('{"schema": "mcdpr-sim/plan", "schema_version": 1, "points": []}', "points must be a table"),
+    ('{"schema": "mcdpr-sim/plan", "schema_version": 1, "robot": "x", "points": {"k": [0]}}', "robot must be a table"),
+    ('{"schema": "mcdpr-sim/plan", "schema_version": 1, "points": {"k": [0], "time": 3}}', "points.time"),
+])
+def test_malformed_plan_is_one_line(tmp_path, capsys, body, needle):
+    bad = tmp_path / "plan.json"
+    bad.write_text(body)
+    assert main(["simulate", str(bad), "--out", str(tmp_path / "x.npz")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+
+
+def test_render_refuses_a_log_of_another_robot(tmp_path, capsys):
+    from mcdpr_sim.sim import WrenchRamp, run_scenario
+    from mcdpr_sim.robot import default_robot
+    import numpy as np
+    log = tmp_path / "run.npz"
+    run_scenario(default_robot(), np.array([0.0, 2.0]), np.array([1.0, 1.0, 0.0]),
+                 WrenchRamp((0.0, 9.81, 0.0), (0.0, 0.0, 0.0), 0.0), duration=0.01, out=log)
+    assert main(["render", str(log), "--robot", "light_bases"]) == 2
+    assert "simulated with robot 'planar_fastkit'" in capsys.readouterr().err

@@ -1,6 +1,5 @@
 """DP over rho_2: sliding window max, optimum vs brute force, time-set passes vs direct DP, grids."""
 
-import itertools
 
 import numpy as np
 import pytest

@@ -14,7 +14,7 @@ from planners.convergence import exact_steps, grid_convergence, windows_exact
 from planners.dp import step_cells, window_max
 from planners.maps import _lines, build_maps, exact_rho_step, lines_reference, resolve_rho_step
 from planners.task import TaskFileError, default_task, task_from_dict
-from planners.timesets import segment_values, segment_values_reference, time_sets
+from planners.timesets import segment_values, segment_values_reference
 from planners.trajectory import path_samples
 
 ROBOT = default_robot()
