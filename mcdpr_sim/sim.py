@@ -73,7 +73,7 @@ import numpy as np
 from . import frames, mjcf
 from .ats import twist_margin
 from .aws import capacity_margin
-from .control import BaseReference, Controller, ControllerConfig, PoseReference, drive_command
+from .control import BaseReference, Controller, ControllerConfig, PoseReference, drive_command, required_wrench
 from .events import DEFAULT_THRESHOLDS, Event, Thresholds, detect_events, instability_event
 from .robot import Robot
 from .statics import tipping_moments
@@ -283,7 +283,10 @@ class WrenchRamp:
 # --------------------------------------------------------------------------- sources (references per step)
 
 
-class _PlanSource:
+class PlanReference:
+    """References of a plan at time t (s): pose, twist, required wrench, mass, inertia,
+    point index, base positions and speeds (``at``), as the controller follows them."""
+
     point_valid = True
 
     def __init__(self, robot: Robot, plan: Plan, smooth_s: float):
@@ -295,7 +298,7 @@ class _PlanSource:
     def at(self, t):
         p, v, a, k, m = self.pose_ref.at(t)
         inertia = self.I0 * m / self.m0
-        w = np.array([m * a[0], m * (a[1] + self.g), inertia * a[2]])
+        w = required_wrench(m, inertia, a, self.g)
         rho, rho_dot = self.base_ref.at(t)
         return p, v, w, m, inertia, k, rho, rho_dot, None
 
@@ -616,7 +619,7 @@ def run_plan(robot: Robot, plan_path, out=None, options: SimOptions = SimOptions
     t0 = -round(0.5 * options.base_smooth_s / dt) * dt
     T = float(plan.time[-1]) + options.settle_s if duration is None else float(duration)
     n_steps = int(round((T - t0) / dt))
-    source = _PlanSource(robot, plan, options.base_smooth_s)
+    source = PlanReference(robot, plan, options.base_smooth_s)
     inputs = {"plan_path": plan.path, "plan_sha256": plan.sha256, "robot_fingerprint": robot_fingerprint(robot),
               "plan_label": plan.data.get("label", ""), "plan_times": plan.data.get("times", {})}
     return _run(robot, model, source, n_steps, options, inputs, "plan", out, t0=t0)

@@ -34,8 +34,8 @@ import numpy as np
 from mcdpr_sim.ats import twist_margin
 from mcdpr_sim.aws import capacity_margin
 from mcdpr_sim.boundary import ray_exit
-from mcdpr_sim.control import BaseReference, PoseReference
-from mcdpr_sim.sim import SimOptions, load_checked_plan, run_plan
+
+from mcdpr_sim.sim import PlanReference, SimOptions, load_checked_plan, run_plan
 from mcdpr_sim.tension import distribute
 
 from .cases import TrajectoryCase, case_dict, robot_named
@@ -44,10 +44,8 @@ from .static import CONTROLLER_CAUSES, _first_event, _sim_rows, kind_of, seated_
 
 ROBOT = "planar_fastkit"
 
-
 def _sha(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
 
 def trajectory_cases(plan_dir, quick: bool, labels=("P1", "P2", "P3"), short_t2=(0.8,),
                      workers: int = 2) -> list[TrajectoryCase]:
@@ -97,7 +95,6 @@ def trajectory_cases(plan_dir, quick: bool, labels=("P1", "P2", "P3"), short_t2=
         cases.append(TrajectoryCase(str(path), _sha(path), ROBOT, label, bool(mu.min() < 0 or nu.min() < 0)))
     return cases
 
-
 def _crossing(t: np.ndarray, x: np.ndarray) -> tuple[float | None, int | None]:
     """First time x crosses below 0 (linear between samples) and the first sample index below."""
     bad = np.flatnonzero(x < 0)
@@ -108,27 +105,23 @@ def _crossing(t: np.ndarray, x: np.ndarray) -> tuple[float | None, int | None]:
         return float(t[i]), i
     return float(t[i - 1] + (t[i] - t[i - 1]) * x[i - 1] / (x[i - 1] - x[i])), i
 
-
 def reference_states(robot, plan, times: np.ndarray, smooth_s: float):
-    """Reference (rho (M, p), pose (M, 3), twist (M, 3), wrench (M, 3)) of a plan at ``times``."""
-    pr = PoseReference(plan.time, plan.pose, plan.velocity, plan.acceleration, plan.mass)
-    br = BaseReference(plan.time, plan.rho, smooth_s)
-    g, m0, I0 = float(robot.gravity), robot.platform.mass, robot.platform.inertia
+    """Reference (rho (M, p), pose (M, 3), twist (M, 3), wrench (M, 3)) of a plan at ``times``,
+    exactly as the simulator's controller follows it (``sim.PlanReference``)."""
+    ref = PlanReference(robot, plan, smooth_s)
     P, V, Wr, R = [], [], [], []
     for t in times:
-        p, v, a, _, m = pr.at(float(t))
+        p, v, w, *_, rho, _, _ = ref.at(float(t))
         P.append(p)
         V.append(v)
-        Wr.append([m * a[0], m * (a[1] + g), I0 * m / m0 * a[2]])
-        R.append(br.at(float(t))[0])
+        Wr.append(w)
+        R.append(rho)
     return np.array(R), np.array(P), np.array(V), np.array(Wr)
-
 
 def _thin(x, n=600):
     x = np.asarray(x, float)
     idx = np.unique(np.linspace(0, len(x) - 1, min(n, len(x))).astype(int)) if len(x) else np.zeros(0, int)
     return idx
-
 
 def run_trajectory_case(case: TrajectoryCase) -> dict:
     """Simulate a plan and compare its margins and events with the analytic prediction (module doc)."""
