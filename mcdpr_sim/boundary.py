@@ -18,6 +18,7 @@ import numpy as np
 
 from .aws import Status, aws, kernel_vector, tension_set, _fm_pairs
 from .robot import Robot
+from .tension import tipping_row_name
 
 
 @dataclass(frozen=True)
@@ -38,8 +39,7 @@ def _row_name(robot: Robot, row: int, k: np.ndarray, n_tip: int) -> tuple[str, s
     q = robot.n_cables
     if q <= row < q + n_tip:
         t = row - q
-        base = robot.bases[t // 2].name
-        return f"{base} {'left' if t % 2 == 0 else 'right'} tipping", "tipping"
+        return tipping_row_name(robot.bases[t // 2].name, "left" if t % 2 == 0 else "right"), "tipping"
     c = row if row < q else row - q - n_tip
     upper = (k[c] >= 0) == (row < q)
     return f"{robot.cables[c].name} {'upper' if upper else 'lower'}", "saturation" if upper else "slack"

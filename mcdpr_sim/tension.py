@@ -138,12 +138,23 @@ class TensionProblem:
         return 2 * self.W.shape[-1]
 
 
+def tipping_row_name(base: str, contact: str) -> str:
+    """Name of a base-equilibrium row: the moment about that base's ``contact`` ('left' or
+    'right') must keep its sign, e.g. 'mb2 left tipping'. Crossing it pivots the base on
+    that contact, so the *other* foot lifts (``OTHER_FOOT``)."""
+    return f"{base} {contact} tipping"
+
+
+#: The foot that lifts when a base tips about a contact, and back.
+OTHER_FOOT = {"left": "right", "right": "left"}
+
+
 def row_names(robot: Robot, mode: Mode = Mode.TIPPING) -> tuple[str, ...]:
     """Names of the constraint rows, in the order of aws.tension_set."""
     names = [f"{c.name} upper" for c in robot.cables] + [f"{c.name} lower" for c in robot.cables]
     if Mode(mode) is Mode.TIPPING:
         for b in robot.bases:
-            names += [f"{b.name} left tipping", f"{b.name} right tipping"]
+            names += [tipping_row_name(b.name, "left"), tipping_row_name(b.name, "right")]
     return tuple(names)
 
 

@@ -41,7 +41,7 @@ from mcdpr_sim.events import Cause
 from mcdpr_sim.robot import Robot
 from mcdpr_sim.sim import run_scenario
 from mcdpr_sim.statics import tipping_moments
-from mcdpr_sim.tension import Mode, distribute
+from mcdpr_sim.tension import OTHER_FOOT, Mode, distribute, tipping_row_name
 
 from .cases import StaticCase, case_dict, robot_named, weight_wrench
 from .margins import tipping_margin_error, weight_moment
@@ -161,15 +161,14 @@ def classic_tipping_onset(robot: Robot, rho, pose, w0, d, tau_ref, s_max: float)
     return float(hi), row
 
 
-def tipping_row_name(robot: Robot, row: int) -> str:
-    """'<base> left tipping' (row 2 j) or '<base> right tipping' (row 2 j + 1)."""
-    return f"{robot.bases[row // 2].name} {'left' if row % 2 == 0 else 'right'} tipping"
+def tipping_row(robot: Robot, row: int) -> str:
+    """Name of tipping row ``row`` of aws.tension_set: contact 'left' (2 j) or 'right' (2 j + 1) of base j."""
+    return tipping_row_name(robot.bases[row // 2].name, "left" if row % 2 == 0 else "right")
 
 
 def lifted_foot(row_name: str) -> str:
-    """The foot that lifts when a tipping row is crossed: 'left tipping' (about the left
-    contact) lifts the right foot, and vice versa."""
-    return "right" if " left " in row_name else "left"
+    """The foot that lifts when a tipping row ('<base> <contact> tipping') is crossed."""
+    return OTHER_FOOT[row_name.split()[1]]
 
 
 def predict_classic_mode(robot: Robot, rho, pose, w0, d, tau_ref) -> dict:
@@ -179,10 +178,10 @@ def predict_classic_mode(robot: Robot, rho, pose, w0, d, tau_ref) -> dict:
     s_cab, rows_cab = cab.s_star, sorted(cab.constraints)
     tip = classic_tipping_onset(robot, rho, pose, w0, d, tau_ref, s_cab) if math.isfinite(s_cab) else None
     if tip is not None and tip[0] <= 0.0:
-        return {"s": 0.0, "rows": [tipping_row_name(robot, tip[1])], "kinds": ["tipping"], "runner_up_s": None,
+        return {"s": 0.0, "rows": [tipping_row(robot, tip[1])], "kinds": ["tipping"], "runner_up_s": None,
                 "runner_up_rows": [], "gap_rel": None, "status": int(cab.status), "standing_at_w0": False}
     if tip is not None:
-        s, rows = tip[0], [tipping_row_name(robot, tip[1])]
+        s, rows = tip[0], [tipping_row(robot, tip[1])]
         # Runner-up: another base/side tipping, or the cable exit.
         viol = _tipping_violation(robot, rho, pose, w0 + s_cab * d, tau_ref)
         s2, rows2 = s_cab, rows_cab
@@ -191,13 +190,13 @@ def predict_classic_mode(robot: Robot, rho, pose, w0, d, tau_ref) -> dict:
             lo, hi = s, s_cab
             f = lambda x, r=r: _tipping_violation(robot, rho, pose, w0 + x * d, tau_ref)[r]   # noqa: E731
             if f(lo) > 0:
-                s2, rows2 = s, [tipping_row_name(robot, r)]
+                s2, rows2 = s, [tipping_row(robot, r)]
                 break
             for _ in range(60):
                 mid = 0.5 * (lo + hi)
                 lo, hi = (lo, mid) if f(mid) > 0 else (mid, hi)
             if hi < s2:
-                s2, rows2 = hi, [tipping_row_name(robot, r)]
+                s2, rows2 = hi, [tipping_row(robot, r)]
     else:
         s, rows = s_cab, rows_cab
         s2, rows2 = _runner_up(exits, rows)
@@ -219,9 +218,8 @@ def _sim_rows(res, ev, robot: Robot) -> tuple[list[str], int | None]:
     names = res.header["names"]
     t = res.log["time"]
     if ev.cause == Cause.TIPPING:
-        side = "left" if ev.detail.startswith("left") else "right"
-        about = "right" if side == "left" else "left"       # the right foot lifts: tipping about the left contact
-        return [f"{ev.subject} {about} tipping"], int(np.searchsorted(t, ev.onset))
+        lifted = "left" if ev.detail.startswith("left") else "right"     # events.py: "<side> foot lifted"
+        return [tipping_row_name(ev.subject, OTHER_FOOT[lifted])], int(np.searchsorted(t, ev.onset))
     inf = [e for e in res.events if e.cause == Cause.INFEASIBLE]
     e = min(inf, key=lambda e: e.time) if inf else ev
     step = int(e.step)
