@@ -226,20 +226,9 @@ class BaseReference:
         self._xl, self._Fl, self._sl = self.x.tolist(), self.F.tolist(), self.slope.tolist()
         self.moving = np.ptp(self.x, axis=0) > 0 if len(self.t) > 1 else np.zeros(rho.shape[1], bool)
 
-    def _xF(self, t: float):
-        """Interpolant value (p,) and its integral F (p,) at t."""
-        t0, t1 = self._tl[0], self._tl[-1]
-        if t <= t0:
-            return self.x[0], self.x[0] * (t - t0)
-        if t >= t1:
-            return self.x[-1], self.F[-1] + self.x[-1] * (t - t1)
-        i = bisect.bisect_right(self._tl, t) - 1
-        s = t - self._tl[i]
-        sl = self.slope[i]
-        return self.x[i] + sl * s, self.F[i] + self.x[i] * s + 0.5 * sl * s * s
-
     def _xF_list(self, t: float):
-        """``_xF`` in Python floats (lists; the same operations, element by element)."""
+        """Interpolant value (p,) and its integral F (p,) at t, in Python floats (lists: faster
+        than numpy for a few bases in a 1 kHz loop)."""
         t0, t1 = self._tl[0], self._tl[-1]
         if t <= t0:
             x = self._xl[0]

@@ -486,7 +486,7 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
         except ValueError as exc:                      # bad shapes only; reported, never raised
             stop = Stop("instability", t, n, f"tension distribution failed: {exc}")
             break
-        data.ctrl[act] = sol.tau
+        data.ctrl[act] = frames.tension_to_ctrl(sol.tau)
         for j, a, kp, kv in drives:
             data.ctrl[a] = drive_command(rho_ref[j], rho_dot_ref[j], kp, kv)
         t_ctrl += perf() - c0

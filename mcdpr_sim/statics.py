@@ -87,8 +87,12 @@ def tipping_moments(robot: Robot, rho: np.ndarray, pose: np.ndarray, tau: np.nda
 
     Base j stands iff m_Cl[j] <= 0 and m_Cr[j] >= 0 (Eq. 15).
     """
-    ths = tipping_halfspaces(robot, rho, pose)
-    g = np.einsum("...kq,...q->...k", ths.G, np.asarray(tau, float)) - ths.h   # <= 0 when standing
+    return _moments(tipping_halfspaces(robot, rho, pose), np.asarray(tau, float))
+
+
+def _moments(ths: TippingHalfSpaces, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(m_Cl, m_Cr) (..., p) from the half-spaces: G tau - h is (m_Cl, -m_Cr) per base."""
+    g = np.einsum("...kq,...q->...k", ths.G, tau) - ths.h   # <= 0 when standing
     return g[..., 0::2], -g[..., 1::2]
 
 
@@ -107,10 +111,10 @@ def ground_reactions(robot: Robot, rho: np.ndarray, pose: np.ndarray, tau: np.nd
     """Ground reactions for tensions tau (..., q) in N; see GroundReactions."""
     a = robot.arrays
     rho = np.asarray(rho, float)
-    geo = cable_geometry(robot, rho, pose)
-    m_l, m_r = tipping_moments(robot, rho, pose, tau)
-    d = a.contact_x[:, 1] - a.contact_x[:, 0]
     tau = np.asarray(tau, float)
+    geo = cable_geometry(robot, rho, pose)
+    m_l, m_r = _moments(tipping_halfspaces_from(robot, rho, geo), tau)
+    d = a.contact_x[:, 1] - a.contact_x[:, 0]
     onehot = (a.cable_base[None, :] == np.arange(robot.n_bases)[:, None]).astype(float)
     # Cable force on base: -tau u; its x-sum per base; friction balances it.
     fx = -np.einsum("pq,...q->...p", onehot, tau * geo.u[..., 0])
