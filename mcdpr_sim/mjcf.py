@@ -397,7 +397,7 @@ def _visual_geom(body, name, size, pos, rgba):
 def _add_base(spec, base, rho, options):
     body = spec.worldbody.add_body()
     body.name = base.name
-    body.pos = [rho, 0.0, 0.0]
+    body.pos = frames.point_to_mj((rho, 0.0))
     for name, kind, axis, ref in zip(base_joint_names(base.name),
                                      (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_SLIDE,
                                       mujoco.mjtJoint.mjJNT_HINGE),
@@ -416,13 +416,14 @@ def _add_base(spec, base, rho, options):
     body.inertia = [inertia, inertia, inertia]
     r = options.foot_radius
     _visual_geom(body, f"{base.name}_chassis", [span / 2, 0.1, (height - r) / 2],
-                 [0.5 * (min(xs) + max(xs)), 0.0, r + (height - r) / 2], _BASE_RGBA)
+                 frames.point_to_mj((0.5 * (min(xs) + max(xs)), r + (height - r) / 2)), _BASE_RGBA)
     top = max(y for _, y in base.exits.values())
     mast_x = float(np.mean([x for x, _ in base.exits.values()]))
-    _visual_geom(body, f"{base.name}_mast", [0.02, 0.02, top / 2], [mast_x, 0.0, top / 2], _BASE_RGBA)
+    _visual_geom(body, f"{base.name}_mast", [0.02, 0.02, top / 2], frames.point_to_mj((mast_x, top / 2)), _BASE_RGBA)
     for k, (cx, _) in enumerate(base.contacts):
         g = body.add_geom()
-        g.name, g.type, g.size, g.pos = foot_geom_name(base.name, k), mujoco.mjtGeom.mjGEOM_SPHERE, [r, 0, 0], [cx, 0, r]
+        g.name, g.type, g.size, g.pos = foot_geom_name(base.name, k), mujoco.mjtGeom.mjGEOM_SPHERE, [r, 0, 0], \
+            frames.point_to_mj((cx, r))
         g.rgba = _FOOT_RGBA
         g.contype, g.conaffinity, g.priority = 1, 0, 1   # feet touch the floor, not each other
         g.condim = options.foot_condim
@@ -439,7 +440,7 @@ def _add_platform(spec, robot, pose):
     pf = robot.platform
     body = spec.worldbody.add_body()
     body.name = PLATFORM_BODY
-    body.pos = [pose[0], 0.0, pose[1]]
+    body.pos = frames.point_to_mj(pose[:2])
     for name, kind, axis, ref in zip(PLATFORM_JOINTS,
                                      (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_SLIDE,
                                       mujoco.mjtJoint.mjJNT_HINGE),
@@ -455,7 +456,7 @@ def _add_platform(spec, robot, pose):
     lo, hi = pts.min(0), pts.max(0)
     half = np.maximum((hi - lo) / 2, 0.01)
     _visual_geom(body, "platform_plate", [half[0], 0.05, half[1]],
-                 [0.5 * (lo[0] + hi[0]), 0.0, 0.5 * (lo[1] + hi[1])], _PLATFORM_RGBA)
+                 frames.point_to_mj(0.5 * (lo + hi)), _PLATFORM_RGBA)
     for aname, pt in pf.attachments.items():
         s = body.add_site()
         s.name, s.pos, s.size, s.rgba = attachment_site_name(aname), frames.point_to_mj(pt), [0.012, 0, 0], _SITE_RGBA

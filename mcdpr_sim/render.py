@@ -41,7 +41,7 @@ creates the ``mujoco.egl`` or ``mujoco.osmesa`` context itself, and decides per 
 When no candidate works, ``RenderBackendError`` names the missing system packages
 and the apt-get command (``gl.SYSTEM_PACKAGES``).
 
-Public API: ``RenderLog``, ``Event``, ``RenderResult``, ``RenderBackendError``,
+Public API: ``RenderLog``, ``OverlayEvent``, ``RenderResult``, ``RenderBackendError``,
 ``render_video``, ``render_still``, ``render_frames``, ``resolve_backends``,
 ``process_backend``, ``probe_backend``, ``BACKENDS`` (system packages: ``gl.SYSTEM_PACKAGES``).
 """
@@ -117,7 +117,7 @@ def _unavailable_message(backend: str, detail: str) -> str:
 
 
 @dataclass(frozen=True)
-class Event:
+class OverlayEvent:
     """A simulation event: time (s), kind (e.g. ``"tipping"``, ``"slack"``), label (free text)."""
 
     time: float
@@ -137,7 +137,7 @@ class RenderLog:
 
     time (T,) s, strictly increasing; qpos (T, nq) MuJoCo qpos; tensions (T, q) N in
     cable order; mu (T,) capacity margin (paper Eq. 23, NaN shown as n/a); nu (T,)
-    twist margin (NaN shown as n/a); events: sequence of ``Event`` or (time s, kind,
+    twist margin (NaN shown as n/a); events: sequence of ``OverlayEvent`` or (time s, kind,
     label) tuples; planned_path (K, 2) paper-frame platform xy in m (K may be 0).
     Arrays are copied and made read-only.
     """
@@ -147,7 +147,7 @@ class RenderLog:
     tensions: np.ndarray
     mu: np.ndarray
     nu: np.ndarray
-    events: tuple[Event, ...] = ()
+    events: tuple[OverlayEvent, ...] = ()
     planned_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     def __post_init__(self):
@@ -168,7 +168,8 @@ class RenderLog:
         path = _ro(self.planned_path).reshape(-1, 2) if np.size(self.planned_path) else np.zeros((0, 2))
         path.setflags(write=False)
         object.__setattr__(self, "planned_path", path)
-        ev = tuple(e if isinstance(e, Event) else Event(float(e[0]), str(e[1]), str(e[2]) if len(e) > 2 else "")
+        ev = tuple(e if isinstance(e, OverlayEvent) else
+                   OverlayEvent(float(e[0]), str(e[1]), str(e[2]) if len(e) > 2 else "")
                    for e in self.events)
         object.__setattr__(self, "events", ev)
 
@@ -192,7 +193,7 @@ class RenderLog:
         left = self.time[i - 1]
         return np.where(times - left <= self.time[i] - times, i - 1, i)
 
-    def active_events(self, t: float, hold: float) -> list[Event]:
+    def active_events(self, t: float, hold: float) -> list[OverlayEvent]:
         """Events with t_e <= t < t_e + hold."""
         return [e for e in self.events if e.time <= t + 1e-12 and t < e.time + hold - 1e-12]
 

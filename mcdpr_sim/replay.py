@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from . import mjcf
-from .render import Event as RenderEvent
-from .render import RenderLog, RenderResult, render_still, render_video
+from .render import OverlayEvent, RenderLog, RenderResult, render_still, render_video
 from .robot import Robot
 
 
@@ -30,8 +29,8 @@ def render_log(result_log: dict, events, planned_path: np.ndarray | None = None,
     k = np.clip(np.searchsorted(ms, sel, side="right") - 1, 0, max(len(ms) - 1, 0))
     mu = L["mu"][k] if len(ms) else np.full(len(sel), np.nan)
     nu = L["nu"][k] if len(ms) else np.full(len(sel), np.nan)
-    ev = [RenderEvent(float(e.onset if e.onset is not None else e.time), e.cause.value, f"{e.subject} {e.detail}".strip())
-          for e in events]
+    ev = [OverlayEvent(float(e.onset if e.onset is not None else e.time), e.cause.value,
+                       f"{e.subject} {e.detail}".strip()) for e in events]
     return RenderLog(time=t, qpos=L["qpos"][sel], tensions=L["tau"][sel], mu=mu, nu=nu, events=ev,
                      planned_path=np.zeros((0, 2)) if planned_path is None else planned_path)
 
