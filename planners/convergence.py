@@ -80,18 +80,22 @@ def windows_exact(robot: Robot, task: Task, h: float, tol: float = 1e-9) -> bool
 
 
 def grid_convergence(robot: Robot, task: Task, steps=None, probes=PAPER_PROBES,
-                     workers: int = 2) -> list[ConvergenceRow]:
+                     workers: int = 2, solved=None) -> list[ConvergenceRow]:
     """Solve the time sets on each rho_2 step (m) and report the summary numbers.
 
     steps : default ``exact_steps(robot, task)`` (h* and h* / 2).
     probes : (t1, t2) pairs whose f2 is tracked (default: the paper's P1, P2, P3).
+    solved : optional (maps, time_sets) already computed on one of the steps (reused).
     """
     v = robot.bases[robot.active_base].rho_dot_max
     rows = []
     for h in (exact_steps(robot, task) if steps is None else steps):
         t0 = time.perf_counter()
-        maps = build_maps(robot, task, rho_step=h, workers=workers)
-        ts = time_sets(maps, task, v)
+        if solved is not None and np.isclose(h, solved[0].rho_step, rtol=1e-12, atol=0.0):
+            maps, ts = solved
+        else:
+            maps = build_maps(robot, task, rho_step=h, workers=workers)
+            ts = time_sets(maps, task, v)
         f2p = []
         for a, b in probes:
             i, j = int(np.argmin(np.abs(ts.t1 - a))), int(np.argmin(np.abs(ts.t2 - b)))

@@ -97,7 +97,7 @@ def run_paper_case(out_dir, quick: bool = False, task: Task | None = None, progr
         }
     if convergence if convergence is not None else not quick:
         steps = (CONVERGENCE_STEPS if not quick else (0.02, 0.01)) + exact_steps(robot, task)
-        rows = grid_convergence(robot, task, steps)
+        rows = grid_convergence(robot, task, steps, solved=(res.maps, res.time_sets))
         summary["convergence"] = [r.as_dict() for r in rows]
         (out / "convergence.txt").write_text(convergence_table(rows) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
