@@ -40,7 +40,9 @@ from .trajectory import PathSamples, trajectory
 
 SCHEMA = "mcdpr-sim/plan"
 SCHEMA_VERSION = 1
-#: Speed-bound slack when checking a plan (m/s): grid schemes meet it exactly up to rounding.
+#: Slack (m) on the per-step base displacement |d rho| <= rho_dot_max dt when checking a
+#: scheme: grid schemes meet it exactly up to rounding. The simulator accepts plans with a
+#: looser 1e-6 m/s x dt (``sim.SPEED_TOL``), so every exported plan is accepted.
 SPEED_TOL = 1e-9
 
 
