@@ -37,6 +37,13 @@ def run_paper(out: Path, quick: bool = False, render: bool = True, validate: boo
     from .sim import run_plan
 
     out = Path(out)
+    if render:                      # fail before minutes of work, not at the render stage
+        from .render import RenderBackendError, probe_backend, resolve_backends
+
+        reasons = [probe_backend(b) for b in resolve_backends(None)]
+        if all(reasons):
+            raise RenderBackendError("no off-screen GL backend works here: " + "; ".join(reasons)
+                                     + " (or run with --no-render)")
     out.mkdir(parents=True, exist_ok=True)
     stages: dict[str, float] = {}
     summary: dict = {"stages_s": stages}
