@@ -436,13 +436,16 @@ def tension_rows(rho, pose, exit_local, attach_local, cable_base, contact_x, cog
 
 @numba.njit(cache=True)
 def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, contact_x, cog_x, weight,
-                       tau_min, tau_max, tipping, min_length, singular_tol, parallel_tol, active_tol,
+                       tau_min, tau_max, tipping, margin, min_length, singular_tol, parallel_tol, active_tol,
                        out):  # pragma: no cover - compiled
     """One 4-cable distribution, feasible case (``tension.tension_problem`` + ``_closed_form_fast``).
 
     rho (p,), pose (3,), w (3,), ref (4,); robot constants as in ``RobotArrays``
     (cog_x (p,) = cog_local[:, 0], weight (p,) = base_mass * gravity); tipping: add
-    the 2p unit tipping rows (``aws.tension_set``). Geometry, W, C, d and the
+    the 2p unit tipping rows (``aws.tension_set``); margin: the tipping margin
+    (``tension.TIPPING_MARGIN``, ``tension._graded``: the largest s <= margin for which
+    the rows tightened to G tau <= h - s |h| leave a non-empty interval; used when
+    s > 0). Geometry, W, C, d and the
     closed form are computed in the same order of operations as the numpy
     functions. Writes out = [tau (4), W tau (3), d - C tau (m)] and returns
     (ok, residual |W tau - w|, violation, bitmask of the rows with slack <= active_tol).
@@ -508,6 +511,9 @@ def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, 
     for i in range(4):
         k[i] = kk[i] / nk
     lo, hi = -np.inf, np.inf
+    av = np.empty(m)
+    bv = np.empty(m)
+    cv = np.zeros(m)
     for r in range(8 + t):
         if r < 4:
             a, b = k[r], tau_max[r] - tau0[r]
@@ -517,6 +523,8 @@ def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, 
             g = G[r - 8]
             a = g[0] * k[0] + g[1] * k[1] + g[2] * k[2] + g[3] * k[3]
             b = h[r - 8] - (g[0] * tau0[0] + g[1] * tau0[1] + g[2] * tau0[2] + g[3] * tau0[3])
+            cv[r] = abs(h[r - 8])
+        av[r], bv[r] = a, b
         if a > parallel_tol:
             hi = min(hi, b / a)
         elif a < -parallel_tol:
@@ -525,6 +533,25 @@ def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, 
             return False, 0.0, 0.0, 0
     if not lo <= hi:
         return False, 0.0, 0.0, 0
+    if t > 0 and margin > 0.0:                   # tipping margin (tension._graded)
+        s = margin
+        for i in range(m):
+            if av[i] > parallel_tol:
+                for j in range(m):
+                    if av[j] < -parallel_tol:
+                        e = cv[i] / av[i] - cv[j] / av[j]
+                        if e > 0.0:
+                            s = min(s, (bv[i] / av[i] - bv[j] / av[j]) / e)
+            elif not av[i] < -parallel_tol and cv[i] > 0.0:
+                s = min(s, bv[i] / cv[i])
+        if s > 0.0:
+            lo, hi = -np.inf, np.inf
+            for r in range(m):
+                if av[r] > parallel_tol:
+                    hi = min(hi, (bv[r] - s * cv[r]) / av[r])
+                elif av[r] < -parallel_tol:
+                    lo = max(lo, (bv[r] - s * cv[r]) / av[r])
+            hi = max(hi, lo)
     lam = 0.0
     for i in range(4):
         lam += k[i] * (ref[i] - tau0[i])

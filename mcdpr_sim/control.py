@@ -62,7 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .robot import Robot
-from .tension import Mode, TensionSolution, distribute, fast_distributor
+from .tension import TIPPING_MARGIN, Mode, TensionSolution, distribute, fast_distributor
 
 # --------------------------------------------------------------------------- gains
 
@@ -262,11 +262,13 @@ def drive_command(rho_ref: float, rho_dot_ref: float, kp: float, kv: float) -> f
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Tension mode, PD gains and optional tension reference (q,) N for the distribution."""
+    """Tension mode, PD gains, optional tension reference (q,) N and tipping margin (fraction,
+    ``tension.TIPPING_MARGIN``; 0 = none) for the distribution."""
 
     mode: Mode = Mode.TIPPING
     gains: PDGains = DEFAULT_GAINS
     tau_ref: tuple[float, ...] | None = None
+    tipping_margin: float = TIPPING_MARGIN
 
 
 class Controller:
@@ -282,7 +284,8 @@ class Controller:
         self.tau_ref = None if config.tau_ref is None else np.asarray(config.tau_ref, float)
         self.gravity = float(robot.gravity)
         # 4 cables: the compiled scalar closed form (same result as distribute, microseconds).
-        self._fast = fast_distributor(robot, self.mode) if robot.n_cables == 4 else None
+        self.tipping_margin = float(config.tipping_margin)
+        self._fast = fast_distributor(robot, self.mode, self.tipping_margin) if robot.n_cables == 4 else None
 
     def wrench(self, pose, twist, pose_ref, twist_ref, w_ff, mass: float, inertia: float) -> np.ndarray:
         """Commanded wrench (3,) = w_ff + diag(m, m, I) (Kp e + Kd e'), e = reference - measured."""
@@ -300,4 +303,5 @@ class Controller:
         """Tensions for w_cmd at the measured configuration; the closest feasible ones if infeasible."""
         if self._fast is not None:
             return self._fast(rho, pose, w_cmd, self.tau_ref)
-        return distribute(self.robot, rho, pose, w_cmd, mode=self.mode, tau_ref=self.tau_ref)
+        return distribute(self.robot, rho, pose, w_cmd, mode=self.mode, tau_ref=self.tau_ref,
+                          tipping_margin=self.tipping_margin)

@@ -19,6 +19,31 @@ in w and in the configuration: commanded tensions never jump. The minimum
 of the feasible lambda interval has no QP counterpart for q > 4. Any other
 reference can be passed as ``tau_ref`` (both solvers use it the same way).
 
+Tipping margin (``Mode.TIPPING``, option ``tipping_margin``, default ``TIPPING_MARGIN`` =
+0.05; 0 gives the plain problem above). The optimum above is often clipped onto a
+tipping row while the wrench is well inside the AWS: the base then stands with one foot
+at 0 N. The margin changes that *choice*, never the feasibility. A unit tipping row
+C_m tau <= d_m is the moment balance about one contact divided by |G_m| (m), and
+|d_m| |G_m| = m_b g |x_cog - x_contact| is the base weight's moment about that contact;
+the slack d_m - C_m tau times |G_m| is the tipping-moment slack (N m), i.e. the normal
+force of the other foot times the contact span. The rows tightened by a fraction s,
+
+    C_m tau <= d_m - s |d_m|      (tipping rows; cable-limit rows unchanged),
+
+keep a tipping-moment slack of at least s m_b g |x_cog - x_contact| (s = 0.05: the foot
+that would lift keeps >= 5 % of its cable-free static load). The distribution takes
+s* = the largest s <= tipping_margin for which the tightened set still meets W tau = w
+and solves the problem above on the tightened rows; if s* <= 0 (the exact set is empty)
+nothing changes (status, fallback, AWS agreement). So: where the full margin fits, the
+closest-to-tau_ref tensions with every base keeping 5 % (the plain choice when it
+already keeps 5 %); in the thin band near the AWS boundary where it does not, the single
+point that keeps the largest equal fraction s* in (0, 0.05) (s* -> 0 at the AWS
+boundary). Taking the largest feasible s rather than falling back to the exact rows
+keeps the tensions continuous in w (the fallback to the exact interval would jump by
+about s |d_m| / |C_m k| at the band's edge) and keeps every base off its row strictly
+inside the AWS. On the 1-D line, s* is a min over row pairs (``_graded``); the QP path
+gets it from an LP (max s) and then solves the QP on the tightened rows.
+
 Modes: ``Mode.TIPPING`` (default) adds the base tipping half-spaces;
 ``Mode.CLASSIC`` keeps only the cable limits (classic CDPR distribution), so a
 light base can be tipped on purpose.
@@ -89,6 +114,10 @@ FEAS_TOL = 1e-9
 ACTIVE_TOL = 1e-7
 #: |C_m k| below this: row m is parallel to the solution line (it bounds no lambda).
 PARALLEL_TOL = 1e-12
+#: Tipping safety margin of the default mode (fraction, see "Tipping margin" in the module
+#: doc): the distribution keeps, where it can, at least this fraction of each base's
+#: gravity moment about each contact as tipping-moment slack. Choice only, never feasibility.
+TIPPING_MARGIN = 0.05
 
 
 class Status(IntEnum):
@@ -124,6 +153,15 @@ class TensionProblem:
     degenerate: np.ndarray
     names: tuple[str, ...]
     mode: Mode
+    tipping_margin: float = TIPPING_MARGIN
+
+    @property
+    def margin_weight(self) -> np.ndarray:
+        """c (..., m) N: row m is tightened to C_m tau <= d_m - s c_m (module doc, "Tipping
+        margin"); |d_m| on the tipping rows, 0 on the cable-limit rows."""
+        c = np.abs(self.d)
+        c[..., :self.n_box_rows] = 0.0
+        return c
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -158,13 +196,22 @@ def row_names(robot: Robot, mode: Mode = Mode.TIPPING) -> tuple[str, ...]:
     return tuple(names)
 
 
+def _check_margin(tipping_margin) -> float:
+    m = float(tipping_margin)
+    if not (math.isfinite(m) and m >= 0.0):
+        raise ValueError(f"tipping_margin must be a finite fraction >= 0; got {tipping_margin!r}")
+    return m
+
+
 def tension_problem(robot: Robot, rho: np.ndarray, pose: np.ndarray, mode: Mode = Mode.TIPPING,
-                    tau_ref: np.ndarray | None = None) -> TensionProblem:
+                    tau_ref: np.ndarray | None = None, tipping_margin: float = TIPPING_MARGIN) -> TensionProblem:
     """Constraint data at configurations rho (..., p) m, pose (..., 3) (x m, y m, phi rad).
 
     tau_ref (q,) or (..., q) N defaults to the middle of each cable's range.
+    tipping_margin (fraction >= 0, TIPPING mode only; 0 = no margin): module doc.
     """
     mode = Mode(mode)
+    tipping_margin = _check_margin(tipping_margin)
     rho = np.asarray(rho, float)
     pose = np.asarray(pose, float)
     if rho.shape[-1:] != (robot.n_bases,) or pose.shape[-1:] != (3,):
@@ -176,7 +223,8 @@ def tension_problem(robot: Robot, rho: np.ndarray, pose: np.ndarray, mode: Mode 
         raise ValueError(f"tau_ref must be (..., {robot.n_cables}) N; got shape {ref.shape}")
     ref = np.broadcast_to(ref, ts.d.shape[:-1] + (robot.n_cables,))
     return TensionProblem(W=ts.W, C=ts.C, d=ts.d, tau_ref=ref, degenerate=ts.degenerate_cable,
-                          names=row_names(robot, mode), mode=mode)
+                          names=row_names(robot, mode), mode=mode,
+                          tipping_margin=tipping_margin if mode is Mode.TIPPING else 0.0)
 
 
 # --------------------------------------------------------------------------- results
@@ -305,13 +353,36 @@ def _pick(lo, hi, par, lam_ref, a, b):
     return np.where(np.isfinite(lam), lam, 0.0), feas | near
 
 
+def _graded(a, b, c, margin):
+    """Tipping margin on the lambda line (module doc, "Tipping margin"), over the last axis.
+
+    Rows a lam <= b - s c (c >= 0: |d| on tipping rows, 0 on cable limits). Returns s* (...),
+    the largest s <= margin for which the tightened interval is non-empty (negative where
+    the exact interval is empty), and that interval lo, hi (...). A pair (i: a_i > 0,
+    j: a_j < 0) needs g - s e >= 0, g = b_i/a_i - b_j/a_j, e = c_i/a_i - c_j/a_j >= 0; a
+    row parallel to the line needs b - s c >= 0.
+    """
+    pos, neg = a > PARALLEL_TOL, a < -PARALLEL_TOL
+    A = np.where(pos | neg, a, 1.0)
+    rb, rc = b / A, c / A
+    g = rb[..., :, None] - rb[..., None, :]
+    e = rc[..., :, None] - rc[..., None, :]
+    pair = pos[..., :, None] & neg[..., None, :] & (e > 0.0)
+    s = np.where(pair, g / np.where(pair, e, 1.0), np.inf).min((-2, -1))
+    par = ~(pos | neg) & (c > 0.0)
+    s = np.minimum(s, np.where(par, b / np.where(par, c, 1.0), np.inf).min(-1))
+    s = np.minimum(margin, s)
+    lo, hi, _ = _interval(a, b - np.where(np.isfinite(s), s, 0.0)[..., None] * c)
+    return s, lo, hi
+
+
 def _det3(a, b, c) -> float:
     """det[a b c] of three 3-vectors (Python floats)."""
     return (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
             + a[2] * (b[0] * c[1] - b[1] * c[0]))
 
 
-def _closed_form_fast(W, C, d, ref, w, degenerate, names) -> TensionSolution:
+def _closed_form_fast(W, C, d, ref, w, degenerate, names, margin=0.0) -> TensionSolution:
     """Scalar fast path in Python floats (numpy's per-call overhead dominates at this size).
 
     Relies on the row order of TensionProblem: q upper-limit rows (+I), q lower-limit
@@ -324,7 +395,7 @@ def _closed_form_fast(W, C, d, ref, w, degenerate, names) -> TensionSolution:
     nk = math.sqrt(kk[0] * kk[0] + kk[1] * kk[1] + kk[2] * kk[2] + kk[3] * kk[3])
     fro = math.sqrt(sum(x * x for col in cols for x in col))
     if degenerate or nk <= _SINGULAR_TOL * max(fro, 1e-300) ** 3:
-        return _closed_form_one(W, C, d, ref, w, degenerate, names)
+        return _closed_form_one(W, C, d, ref, w, degenerate, names, margin)
     # Particular solution: zero on the cable with the largest |k_i| (best-conditioned 3 x 3), Cramer.
     i0 = max(range(4), key=lambda i: abs(kk[i]))
     M = [cols[j] for j in range(4) if j != i0]
@@ -346,17 +417,41 @@ def _closed_form_fast(W, C, d, ref, w, degenerate, names) -> TensionSolution:
         elif a < -PARALLEL_TOL:
             lo = max(lo, b / a)
         elif b < 0.0:
-            return _closed_form_one(W, C, d, ref, w, degenerate, names)
+            return _closed_form_one(W, C, d, ref, w, degenerate, names, margin)
     if not lo <= hi:
-        return _closed_form_one(W, C, d, ref, w, degenerate, names)
+        return _closed_form_one(W, C, d, ref, w, degenerate, names, margin)
+    if margin > 0.0 and len(dl) > 8:                     # tipping margin (_graded, row by row)
+        cl = [0.0] * 8 + [abs(x) for x in dl[8:]]
+        up, dn = [], []
+        s = margin
+        for (a, b), c in zip(rows, cl):
+            if a > PARALLEL_TOL:
+                up.append((b / a, c / a))
+            elif a < -PARALLEL_TOL:
+                dn.append((b / a, c / a))
+            elif c > 0.0:
+                s = min(s, b / c)
+        for bi, ci in up:
+            for bj, cj in dn:
+                e = ci - cj
+                if e > 0.0:
+                    s = min(s, (bi - bj) / e)
+        if s > 0.0:
+            lo, hi = -math.inf, math.inf
+            for (a, b), c in zip(rows, cl):
+                if a > PARALLEL_TOL:
+                    hi = min(hi, (b - s * c) / a)
+                elif a < -PARALLEL_TOL:
+                    lo = max(lo, (b - s * c) / a)
+            hi = max(hi, lo)
     lam = sum(k[i] * (rl[i] - tau0[i]) for i in range(4))
     lam = min(max(lam, lo), hi)
     tau = np.array([tau0[i] + lam * k[i] for i in range(4)])
     return _finish(Status.FEASIBLE, tau, W, C, d, w, names, "closed_form")
 
 
-def _closed_form_one(W, C, d, ref, w, degenerate, names) -> TensionSolution:
-    """Scalar numpy path: W (3, 4), C (m, 4), d (m,), ref (4,), w (3,)."""
+def _closed_form_one(W, C, d, ref, w, degenerate, names, margin=0.0) -> TensionSolution:
+    """Scalar numpy path: W (3, 4), C (m, 4), d (m,), ref (4,), w (3,); margin: tipping margin."""
     k, singular = kernel_vector(W)
     if singular:
         tau, _ = _fallback(W, C, d, w, ref, None, 2 * W.shape[1])
@@ -367,6 +462,12 @@ def _closed_form_one(W, C, d, ref, w, degenerate, names) -> TensionSolution:
     lo, hi, par = _interval(a, b)
     lam, ok = _pick(lo, hi, par, k @ (ref - tau0), a, b)
     status = Status.DEGENERATE_CABLE if degenerate else Status.FEASIBLE
+    if ok and lo <= hi and par >= 0.0 and margin > 0.0 and len(d) > 2 * W.shape[1]:
+        c = np.abs(d)
+        c[:2 * W.shape[1]] = 0.0
+        s, lo_s, hi_s = _graded(a, b, c, margin)
+        if s > 0.0:
+            lam = float(np.clip(k @ (ref - tau0), lo_s, max(hi_s, lo_s)))
     if ok:
         return _finish(status, tau0 + lam * k, W, C, d, w, names, "closed_form")
     tau, _ = _fallback(W, C, d, w, ref, k, 2 * W.shape[1])
@@ -384,9 +485,10 @@ def solve_closed_form(problem: TensionProblem, w: np.ndarray) -> TensionSolution
     q = problem.n_cables
     if q != 4:
         raise ValueError(f"the closed form needs 4 cables (one degree of redundancy), the robot has {q}; use solve_qp")
+    margin = float(problem.tipping_margin)
     if problem.batch_shape == ():
         return _closed_form_fast(problem.W, problem.C, problem.d, problem.tau_ref, w, bool(problem.degenerate),
-                                 problem.names)
+                                 problem.names, margin)
     batch = problem.batch_shape
     m = problem.d.shape[-1]
     W = problem.W.reshape(-1, 3, q)
@@ -400,7 +502,14 @@ def solve_closed_form(problem: TensionProblem, w: np.ndarray) -> TensionSolution
     a = np.einsum("bmq,bq->bm", C, k)
     b = d - np.einsum("bmq,bq->bm", C, tau0)
     lo, hi, par = _interval(a, b)
-    lam, ok = _pick(lo, hi, par, np.einsum("bq,bq->b", k, ref - tau0), a, b)
+    lam_ref = np.einsum("bq,bq->b", k, ref - tau0)
+    lam, ok = _pick(lo, hi, par, lam_ref, a, b)
+    if margin > 0.0 and m > 2 * q:                       # tipping margin: choice only, ok unchanged
+        c = np.abs(d)
+        c[:, :2 * q] = 0.0
+        s, lo_s, hi_s = _graded(a, b, c, margin)
+        use = ok & (lo <= hi) & (par >= 0.0) & (s > 0.0)   # exact interval non-empty
+        lam = np.where(use, np.clip(lam_ref, lo_s, np.maximum(hi_s, lo_s)), lam)
     tau = tau0 + lam[:, None] * k
     status = np.where(ok, Status.FEASIBLE, Status.INFEASIBLE).astype(np.int8)
     status[degen] = Status.DEGENERATE_CABLE
@@ -519,7 +628,10 @@ def _qp_models(q: int, m: int):
     # Fallback step 1: least wrench error in the constraints; step 2: nearest ref on that wrench.
     ls = cp.Problem(cp.Minimize(cp.sum_squares(W @ tau - w)), [C @ tau <= d])
     tie = cp.Problem(cp.Minimize(cp.sum_squares(tau - ref)), [W @ tau == w, C @ tau <= d + 1e-9])
-    return tau, (W, C, d, w, ref), main, ls, tie
+    # Tipping margin: the largest s in [0, margin] with W tau = w, C tau <= d - s c feasible.
+    s, c, margin = cp.Variable(), cp.Parameter(m, nonneg=True), cp.Parameter(nonneg=True)
+    lp = cp.Problem(cp.Maximize(s), [W @ tau == w, C @ tau + s * c <= d, s >= 0, s <= margin])
+    return tau, (W, C, d, w, ref), main, ls, tie, (s, c, margin, lp)
 
 
 def _qp_solve(prob) -> bool:
@@ -534,12 +646,44 @@ def _qp_solve(prob) -> bool:
     return prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 
-def _qp_one(W, C, d, ref, w, degenerate, names) -> TensionSolution:
+#: The QP's margin step: s* from the LP within this of the margin counts as the full margin;
+#: below it the tightened set is (nearly) one point, so the QP gets it widened by
+#: QP_MARGIN_SLACK N (the interior-point solver needs a non-empty interior).
+QP_MARGIN_RTOL = 1e-7
+QP_MARGIN_SLACK = 1e-9
+
+
+def _qp_fresh(W, C, d, w, ref) -> np.ndarray | None:
+    """The main QP built with constants (no parameters): Clarabel occasionally cycles to its
+    iteration limit on the parametrised (DPP) form of a problem it solves directly."""
+    import cvxpy as cp
+
+    x = cp.Variable(W.shape[1])
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(x - ref)), [W @ x == w, C @ x <= d])
+    return np.array(x.value, float) if _qp_solve(prob) and x.value is not None else None
+
+
+def _qp_one(W, C, d, ref, w, degenerate, names, margin=0.0) -> TensionSolution:
     q, m = W.shape[1], C.shape[0]
-    tau, (pW, pC, pd, pw, pref), main, ls, tie = _qp_models(q, m)
+    tau, (pW, pC, pd, pw, pref), main, ls, tie, (ps, pc, pmargin, lp) = _qp_models(q, m)
     s = np.linalg.svd(W, compute_uv=False)
     singular = s[-1] <= 1e-9 * max(s[0], 1e-300) if s.size == 3 else True
     pW.value, pC.value, pd.value, pw.value, pref.value = W, C, d, w, ref
+    if margin > 0.0 and m > 2 * q and not singular:
+        c = np.abs(d)
+        c[:2 * q] = 0.0
+        pc.value, pmargin.value = c, margin
+        if _qp_solve(lp) and ps.value is not None and float(ps.value) > 0.0:
+            s_star = float(ps.value)
+            full = s_star >= margin * (1.0 - QP_MARGIN_RTOL)
+            t_lp = np.array(tau.value, float)
+            pd.value = d - margin * c if full else d - s_star * c + QP_MARGIN_SLACK
+            d_t = pd.value
+            ok = _qp_solve(main) and tau.value is not None
+            t_qp = np.array(tau.value, float) if ok else _qp_fresh(W, C, d_t, w, ref)
+            pd.value = d
+            st = Status.DEGENERATE_CABLE if degenerate else Status.FEASIBLE
+            return _finish(st, t_lp if t_qp is None else t_qp, W, C, d, w, names, "qp")
     if _qp_solve(main) and tau.value is not None:
         st = Status.SINGULAR if singular else (Status.DEGENERATE_CABLE if degenerate else Status.FEASIBLE)
         return _finish(st, np.array(tau.value, float), W, C, d, w, names, "qp")
@@ -565,13 +709,15 @@ def solve_qp(problem: TensionProblem, w: np.ndarray) -> TensionSolution | Tensio
     """
     w = _check(problem, w)
     if problem.batch_shape == ():
-        return _qp_one(problem.W, problem.C, problem.d, problem.tau_ref, w, bool(problem.degenerate), problem.names)
+        return _qp_one(problem.W, problem.C, problem.d, problem.tau_ref, w, bool(problem.degenerate), problem.names,
+                       problem.tipping_margin)
     batch, q, m = problem.batch_shape, problem.n_cables, problem.d.shape[-1]
     W = problem.W.reshape(-1, 3, q)
     C = np.broadcast_to(problem.C, batch + (m, q)).reshape(-1, m, q)
     d, ref, wf = problem.d.reshape(-1, m), problem.tau_ref.reshape(-1, q), w.reshape(-1, 3)
     degen = np.broadcast_to(problem.degenerate, batch).reshape(-1)
-    sols = [_qp_one(W[i], C[i], d[i], ref[i], wf[i], bool(degen[i]), problem.names) for i in range(len(d))]
+    sols = [_qp_one(W[i], C[i], d[i], ref[i], wf[i], bool(degen[i]), problem.names, problem.tipping_margin)
+            for i in range(len(d))]
     return TensionBatch(status=np.array([s.status for s in sols], np.int8).reshape(batch),
                         tau=np.array([s.tau for s in sols]).reshape(batch + (q,)),
                         wrench=np.array([s.wrench for s in sols]).reshape(batch + (3,)),
@@ -597,7 +743,7 @@ class FastDistributor:
     inputs, it calls the numpy path, so the answer is always that of the closed form.
     """
 
-    def __init__(self, robot: Robot, mode: Mode = Mode.TIPPING):
+    def __init__(self, robot: Robot, mode: Mode = Mode.TIPPING, tipping_margin: float = TIPPING_MARGIN):
         from . import _kernels
         from .geometry import MIN_CABLE_LENGTH
 
@@ -605,6 +751,7 @@ class FastDistributor:
             raise ValueError(f"the closed form needs 4 cables, the robot has {robot.n_cables}")
         self.robot = robot
         self.mode = Mode(mode)
+        self.tipping_margin = _check_margin(tipping_margin) if self.mode is Mode.TIPPING else 0.0
         a = robot.arrays
         self._kernel = _kernels.closed_form_config
         self._p = robot.n_bases
@@ -616,7 +763,7 @@ class FastDistributor:
                         c(a.cable_base, dtype=np.int64), c(a.contact_x, dtype=float),
                         c(a.cog_local[:, 0], dtype=float), c(a.base_mass * a.gravity, dtype=float),
                         c(a.tau_min, dtype=float), c(a.tau_max, dtype=float), self.mode is Mode.TIPPING,
-                        float(MIN_CABLE_LENGTH), float(_SINGULAR_TOL), float(PARALLEL_TOL), float(ACTIVE_TOL))
+                        float(self.tipping_margin), float(MIN_CABLE_LENGTH), float(_SINGULAR_TOL), float(PARALLEL_TOL), float(ACTIVE_TOL))
         self._active = {0: ()}
 
     def _names_of(self, mask: int) -> tuple[str, ...]:
@@ -630,7 +777,7 @@ class FastDistributor:
             rho_, pose_, w_ = np.asarray(rho, float), np.asarray(pose, float), np.asarray(w, float)
             ref = self._ref if tau_ref is None else np.asarray(tau_ref, float)
         except (TypeError, ValueError):              # the numpy path says what is wrong
-            return solve_closed_form(tension_problem(self.robot, rho, pose, self.mode, tau_ref), w)
+            return solve_closed_form(self._problem(rho, pose, tau_ref), w)
         rho, pose, w = rho_, pose_, w_
         if rho.shape == (self._p,) and pose.shape == (3,) and w.shape == (3,) and ref.shape == (4,):
             out = np.empty(7 + self._m)
@@ -645,33 +792,39 @@ class FastDistributor:
                                     violation=viol, slack=out[7:], active=self._names_of(mask),
                                     solver="closed_form")
                 return sol
-        return solve_closed_form(tension_problem(self.robot, rho, pose, self.mode, tau_ref), w)
+        return solve_closed_form(self._problem(rho, pose, tau_ref), w)
+
+    def _problem(self, rho, pose, tau_ref) -> TensionProblem:
+        return tension_problem(self.robot, rho, pose, self.mode, tau_ref, self.tipping_margin)
 
 
 _FAST: dict = {}
 
 
-def fast_distributor(robot: Robot, mode: Mode = Mode.TIPPING) -> FastDistributor:
-    """The FastDistributor of (robot, mode), built once (keyed by the robot's arrays)."""
-    key = (id(robot), Mode(mode))
+def fast_distributor(robot: Robot, mode: Mode = Mode.TIPPING,
+                     tipping_margin: float = TIPPING_MARGIN) -> FastDistributor:
+    """The FastDistributor of (robot, mode, tipping_margin), built once (keyed by the robot's arrays)."""
+    key = (id(robot), Mode(mode), _check_margin(tipping_margin))
     hit = _FAST.get(key)
     if hit is None or hit[0] is not robot:
         if len(_FAST) > 64:
             _FAST.clear()
-        hit = _FAST[key] = (robot, FastDistributor(robot, mode))
+        hit = _FAST[key] = (robot, FastDistributor(robot, mode, tipping_margin))
     return hit[1]
 
 
 def distribute(robot: Robot, rho: np.ndarray, pose: np.ndarray, w: np.ndarray, *, mode: Mode = Mode.TIPPING,
-               solver: str = "closed_form", tau_ref: np.ndarray | None = None) -> TensionSolution | TensionBatch:
+               solver: str = "closed_form", tau_ref: np.ndarray | None = None,
+               tipping_margin: float = TIPPING_MARGIN) -> TensionSolution | TensionBatch:
     """Tensions for wrench w (..., 3) at (rho (..., p), pose (..., 3)); see the module doc.
 
     solver : "closed_form" (q = 4 only) or "qp". One configuration of a 4-cable robot
-    takes the compiled path (``FastDistributor``, same result).
+    takes the compiled path (``FastDistributor``, same result). tipping_margin: fraction
+    >= 0 (TIPPING mode; 0 = none), module doc "Tipping margin".
     """
     solvers = {"closed_form": solve_closed_form, "qp": solve_qp}
     if solver not in solvers:
         raise ValueError(f"unknown solver {solver!r}; use one of {sorted(solvers)}")
     if solver == "closed_form" and robot.n_cables == 4 and np.ndim(rho) == 1 and np.ndim(pose) == 1:
-        return fast_distributor(robot, mode)(rho, pose, w, tau_ref)
-    return solvers[solver](tension_problem(robot, rho, pose, mode, tau_ref), w)
+        return fast_distributor(robot, mode, tipping_margin)(rho, pose, w, tau_ref)
+    return solvers[solver](tension_problem(robot, rho, pose, mode, tau_ref, tipping_margin), w)

@@ -9,8 +9,8 @@ import pytest
 from mcdpr_sim.aws import capacity_margin
 from mcdpr_sim.robot import default_robot
 from mcdpr_sim.statics import tipping_moments
-from mcdpr_sim.tension import (ACTIVE_TOL, FEAS_TOL, Mode, Status, distribute, solve_closed_form, solve_qp,
-                               tension_problem)
+from mcdpr_sim.tension import (ACTIVE_TOL, FEAS_TOL, TIPPING_MARGIN, Mode, Status, distribute, solve_closed_form,
+                               solve_qp, tension_problem)
 from support import sample_configs, sample_wrenches, variant
 
 # Closed form vs QP: the issue asks for 1e-6 N. The closed form is exact to round-off
@@ -35,7 +35,7 @@ N_QP = 400          # per robot: the QP takes 1-3 ms a solve (test budget ~30 s)
 N_CF = 3000         # per robot: the closed form is vectorised
 
 
-def _feasible_requests(robot, rng, n, mode=Mode.TIPPING):
+def _feasible_requests(robot, rng, n, mode=Mode.TIPPING, tipping_margin=TIPPING_MARGIN):
     """n configurations with wrenches W tau of tensions tau drawn inside C tau <= d."""
     rho, pose, tau = [], [], []
     a = robot.arrays
@@ -46,7 +46,7 @@ def _feasible_requests(robot, rng, n, mode=Mode.TIPPING):
         ok = (np.einsum("bmq,bq->bm", prob.C, t) <= prob.d).all(-1)
         rho.append(r[ok]), pose.append(p[ok]), tau.append(t[ok])
     rho, pose, tau = (np.concatenate(x)[:n] for x in (rho, pose, tau))
-    prob = tension_problem(robot, rho, pose, mode)
+    prob = tension_problem(robot, rho, pose, mode, tipping_margin=tipping_margin)
     return rho, pose, prob, np.einsum("bij,bj->bi", prob.W, tau)
 
 
@@ -56,28 +56,39 @@ def _one(prob, i):
                                degenerate=prob.degenerate[i])
 
 
+@pytest.mark.parametrize("margin", [TIPPING_MARGIN, 0.0])
 @pytest.mark.parametrize("name", ROBOTS)
-def test_closed_form_matches_qp_on_feasible_wrenches(name):
+def test_closed_form_matches_qp_on_feasible_wrenches(name, margin):
     robot = ROBOTS[name]()
-    _, _, prob, w = _feasible_requests(robot, np.random.default_rng(1), N_QP)
+    _, _, prob, w = _feasible_requests(robot, np.random.default_rng(1), N_QP, tipping_margin=margin)
+    assert prob.tipping_margin == margin
     cf = solve_closed_form(prob, w)
     qp = solve_qp(prob, w)
     assert (cf.status == Status.FEASIBLE).all() and (qp.status == Status.FEASIBLE).all()
     assert np.abs(cf.tau - qp.tau).max() <= AGREE_TOL
 
 
+@pytest.mark.parametrize("margin", [TIPPING_MARGIN, 0.0])
 @pytest.mark.parametrize("name", ROBOTS)
-def test_closed_form_solutions_are_exact_and_optimal(name):
+def test_closed_form_solutions_are_exact_and_optimal(name, margin):
     robot = ROBOTS[name]()
     rng = np.random.default_rng(2)
-    _, _, prob, w = _feasible_requests(robot, rng, N_CF)
+    _, _, prob, w = _feasible_requests(robot, rng, N_CF, tipping_margin=margin)
     res = solve_closed_form(prob, w)
     assert (res.status == Status.FEASIBLE).all()
     assert np.isfinite(res.tau).all()
     assert res.residual.max() <= WRENCH_TOL
     assert res.violation.max() <= FEAS_TOL
+    # The rows the optimum is judged against: the tipping rows tightened by the margin
+    # where that leaves room (module doc, "Tipping margin"); elsewhere s* fixes one point.
+    d = prob.d.copy()
+    d[:, 8:] -= margin * np.abs(prob.d[:, 8:])
+    lo, hi = _margin_interval(prob, w, margin)
+    room = lo <= hi
+    assert room.mean() > 0.9
     if name == "light":                                    # tipping binds for a good share
-        assert res.active_mask[:, 2 * robot.n_cables:].any(-1).mean() > 0.2
+        tight = (d - np.einsum("bmq,bq->bm", prob.C, res.tau))[:, 2 * robot.n_cables:] <= ACTIVE_TOL
+        assert tight.any(-1).mean() > 0.2
     # Optimality: the objective |tau - tau_ref|^2 does not decrease along +-k
     # wherever that move stays feasible (1-D convex problem: a local test suffices).
     from mcdpr_sim.aws import kernel_vector
@@ -85,7 +96,7 @@ def test_closed_form_solutions_are_exact_and_optimal(name):
     f0 = ((res.tau - prob.tau_ref) ** 2).sum(-1)
     for step in (1e-4, -1e-4):
         t = res.tau + step * k
-        ok = (np.einsum("bmq,bq->bm", prob.C, t) <= prob.d).all(-1)
+        ok = (np.einsum("bmq,bq->bm", prob.C, t) <= d).all(-1) & room
         f = ((t - prob.tau_ref) ** 2).sum(-1)
         assert (f[ok] >= f0[ok] - 1e-9).all()
     # The scalar fast path gives the same tensions as the batch.
@@ -110,6 +121,10 @@ def test_feasibility_matches_aws_and_qp(name):
     clear = np.abs(mu) > BOUNDARY
     assert 0.1 < (mu > 0).mean() < 0.9                     # the sample mixes both cases
     assert ((cf.status == Status.FEASIBLE) == (mu > 0))[clear].all()
+    # The tipping margin moves choices only: the same statuses and the same fallback as without it.
+    old = solve_closed_form(tension_problem(robot, rho, pose, tipping_margin=0.0), w)
+    assert np.array_equal(cf.status, old.status)
+    assert np.array_equal(cf.tau[cf.status != Status.FEASIBLE], old.tau[old.status != Status.FEASIBLE])
     inf = cf.status == Status.INFEASIBLE
     # Fallback: within the constraints, and |W tau - w| is at least the distance
     # to the most violated facet plane (-mu); a feasible wrench is met exactly.
@@ -132,6 +147,107 @@ def test_feasibility_matches_aws_and_qp(name):
         assert (np.maximum(qp.slack[differ], cf.slack[i][differ]) <= FALLBACK_TOL).all()
 
 
+def _margin_interval(prob, w, margin):
+    """Feasible lambda interval (lo, hi) of every row, with the tipping rows tightened by margin
+    times their gravity moment (unit-row offsets |d|), straight from C, d and the kernel."""
+    from mcdpr_sim.aws import kernel_vector
+    k, _ = kernel_vector(prob.W)
+    tau0 = np.einsum("bji,bj->bi", prob.W, np.linalg.solve(prob.W @ np.swapaxes(prob.W, -1, -2), w[..., None])[..., 0])
+    d = prob.d.copy()
+    d[:, 8:] -= margin * np.abs(prob.d[:, 8:])
+    a = np.einsum("bmq,bq->bm", prob.C, k)
+    b = d - np.einsum("bmq,bq->bm", prob.C, tau0)
+    r = b / np.where(a == 0.0, 1.0, a)
+    return np.where(a < 0, r, -np.inf).max(-1), np.where(a > 0, r, np.inf).min(-1)
+
+
+def _moment_slack(robot, rho, pose, tau):
+    """Tipping-moment slack (..., 2p) N m (left, right contact per base; >= 0 standing) and the
+    base weight's moment about each contact, m_b g |x_cog - x_contact| (..., 2p) N m."""
+    m_l, m_r = tipping_moments(robot, rho, pose, tau)
+    slack = np.stack([-m_l, m_r], -1).reshape(m_l.shape[:-1] + (-1,))
+    a = robot.arrays
+    arm = np.abs(a.cog_local[:, 0, None] - a.contact_x)                    # (p, 2) m, frame of the base
+    return slack, (a.base_mass * a.gravity)[:, None] * arm
+
+
+def test_tipping_margin_keeps_light_bases_off_their_tipping_rows():
+    """Light bases: where the interval with every tipping row tightened by TIPPING_MARGIN of
+    its gravity moment is non-empty, each base keeps that much tipping-moment slack (N m,
+    from statics, not from the rows); without the margin many sit exactly on a row. Where
+    it is empty the base keeps the largest fraction s* < margin the cable limits allow."""
+    robot = variant(base_mass=8.0)
+    rho, pose, prob, w = _feasible_requests(robot, np.random.default_rng(8), 3000)
+    res = solve_closed_form(prob, w)
+    old = solve_closed_form(tension_problem(robot, rho, pose, tipping_margin=0.0), w)
+    assert res.found.all() and old.found.all()
+    assert res.residual.max() <= WRENCH_TOL and res.violation.max() <= FEAS_TOL
+    lo, hi = _margin_interval(prob, w, TIPPING_MARGIN)
+    room = lo <= hi
+    assert 0.5 < room.mean() < 1.0                        # both cases occur
+    slack, moment = _moment_slack(robot, rho, pose, res.tau)
+    need = TIPPING_MARGIN * moment.reshape(-1)
+    assert (slack[room] >= need - 1e-9).all()
+    slack0, _ = _moment_slack(robot, rho, pose, old.tau)
+    on_row = (slack0[room] <= 1e-7).any(-1)
+    assert on_row.mean() > 0.1                            # the old choice sat on a tipping row
+    # The unit rows say the same: slack d - C tau >= margin |d| on each tipping row.
+    assert (res.slack[room][:, 8:] >= TIPPING_MARGIN * np.abs(prob.d[room][:, 8:]) - 1e-9).all()
+    # No room for the full margin: the fraction kept is s* in (0, margin), strictly positive
+    # for wrenches strictly inside the AWS, and no choice moved where it had the margin already.
+    frac = (res.slack[~room][:, 8:] / np.abs(prob.d[~room][:, 8:])).min(-1)
+    assert (frac > 0.0).all() and (frac < TIPPING_MARGIN).all()
+    frac0 = (old.slack[:, 8:] / np.abs(prob.d[:, 8:])).min(-1)
+    kept = frac0 >= TIPPING_MARGIN
+    assert np.abs(res.tau[kept] - old.tau[kept]).max() <= 1e-9
+
+
+def test_tipping_margin_keeps_tensions_continuous():
+    """Along a wrench ray through the band where the full margin no longer fits, the tensions
+    change at most in proportion to the wrench step (no jump at the band's edge)."""
+    robot = variant(base_mass=8.0)
+    rng = np.random.default_rng(9)
+    rho, pose, prob, w = _feasible_requests(robot, rng, 40)
+    worst = 0.0
+    seen = 0
+    for i in range(len(w)):
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        s = np.linspace(0.0, 30.0, 3001)
+        ws = w[i] + s[:, None] * direction
+        n = len(s)
+        pr = tension_problem(robot, np.tile(rho[i], (n, 1)), np.tile(pose[i], (n, 1)))
+        res = solve_closed_form(pr, ws)
+        ok = res.found
+        lo, hi = _margin_interval(pr, ws, TIPPING_MARGIN)
+        band = ok & ~(lo <= hi)
+        seen += band.any()
+        pair = ok[1:] & ok[:-1]
+        step = np.abs(np.diff(res.tau, axis=0)).max(-1)[pair] / (s[1] - s[0])
+        worst = max(worst, step.max(initial=0.0))
+    assert seen >= 5
+    assert worst < 50.0                                   # N of tension per N of wrench, smooth
+
+
+def test_tipping_margin_options():
+    robot = variant(base_mass=8.0)
+    rho, pose, w = np.array([0.0, 2.5]), np.array([1.2, 1.0, 0.1]), np.array([5.0, 15.0, 0.5])
+    for bad in (-0.1, np.nan, np.inf):
+        with pytest.raises(ValueError, match="tipping_margin"):
+            distribute(robot, rho, pose, w, tipping_margin=bad)
+    # CLASSIC has no tipping rows: the margin changes nothing.
+    a = distribute(robot, rho, pose, w, mode=Mode.CLASSIC)
+    b = distribute(robot, rho, pose, w, mode=Mode.CLASSIC, tipping_margin=0.3)
+    assert np.array_equal(a.tau, b.tau)
+    assert tension_problem(robot, rho, pose, Mode.CLASSIC).tipping_margin == 0.0
+    # The controller passes its option through.
+    from mcdpr_sim.control import Controller, ControllerConfig
+    ctl = Controller(robot, ControllerConfig(tipping_margin=0.0))
+    ref = distribute(robot, rho, pose, w, tipping_margin=0.0)
+    assert np.array_equal(ctl.tensions(rho, pose, w).tau, ref.tau)
+    assert Controller(robot).tipping_margin == TIPPING_MARGIN
+
+
 def test_classic_mode_can_tip_a_light_base_default_mode_does_not():
     robot = variant(base_mass=8.0)
     rho, pose, prob, w = _feasible_requests(robot, np.random.default_rng(4), 1000)
@@ -145,8 +261,10 @@ def test_classic_mode_can_tip_a_light_base_default_mode_does_not():
     assert standing(safe.tau).all()
     tips = ~standing(classic.tau)
     assert tips.mean() > 0.1                               # the middle tensions tip light bases often
-    # Where the classic tensions tip a base, the default mode holds a tipping row active.
-    assert safe.active_mask[tips][:, 8:].any(-1).all()
+    # Where the classic tensions tip a base, the default mode holds a tipping row at its
+    # margin (tightened by TIPPING_MARGIN of its gravity moment) or closer.
+    held = safe.slack[:, 8:] <= TIPPING_MARGIN * np.abs(prob.d[:, 8:]) + ACTIVE_TOL
+    assert held[tips].any(-1).all()
 
 
 def test_wrench_outside_through_a_lower_tension_facet_names_that_cable():
@@ -265,9 +383,10 @@ def test_deterministic():
 N_FAST = 2000       # per robot and mode: compiled scalar path vs the batched closed form
 
 
-@pytest.mark.parametrize("mode", list(Mode))
+@pytest.mark.parametrize("mode,margin", [(Mode.TIPPING, TIPPING_MARGIN), (Mode.TIPPING, 0.0),
+                                         (Mode.CLASSIC, TIPPING_MARGIN)])
 @pytest.mark.parametrize("name", ROBOTS)
-def test_compiled_scalar_path_equals_batched_closed_form(name, mode):
+def test_compiled_scalar_path_equals_batched_closed_form(name, mode, margin):
     """distribute / FastDistributor on one configuration (the control loop's path) vs the
     batched numpy closed form: same status, tensions to 1e-9 N, same wrench, slack, rows."""
     from mcdpr_sim import _kernels
@@ -276,20 +395,21 @@ def test_compiled_scalar_path_equals_batched_closed_form(name, mode):
     robot = ROBOTS[name]()
     rng = np.random.default_rng(11)
     half = N_FAST // 2
-    rho_f, pose_f, _, w_f = _feasible_requests(robot, rng, half, mode)      # feasible by construction
+    rho_f, pose_f, _, w_f = _feasible_requests(robot, rng, half, mode, margin)  # feasible by construction
     rho_m, pose_m = sample_configs(rng, half)                               # a mix, many infeasible
     w_m = sample_wrenches(rng, half, 0.4 if name == "light" else 1.0)
     rho, pose, w = (np.concatenate(x) for x in ((rho_f, rho_m), (pose_f, pose_m), (w_f, w_m)))
     refs = [None, rng.uniform(robot.arrays.tau_min, robot.arrays.tau_max)]
-    fast = FastDistributor(robot, mode)
+    fast = FastDistributor(robot, mode, margin)
     for ref in refs:
-        prob = tension_problem(robot, rho, pose, mode, ref)
+        prob = tension_problem(robot, rho, pose, mode, ref, margin)
         batch = solve_closed_form(prob, w)
         assert 0.1 < (batch.status == Status.INFEASIBLE).mean() < 0.8      # both cases are exercised
         compiled = 0
         for i in range(len(w)):
             one = fast(rho[i], pose[i], w[i], ref) if i % 2 else distribute(robot, rho[i], pose[i], w[i],
-                                                                             mode=mode, tau_ref=ref)
+                                                                             mode=mode, tau_ref=ref,
+                                                                             tipping_margin=margin)
             assert one.status == batch.status[i], i
             assert np.abs(one.tau - batch.tau[i]).max() <= 1e-9, (i, one.tau, batch.tau[i])
             assert np.abs(one.wrench - batch.wrench[i]).max() <= 1e-9
