@@ -260,9 +260,9 @@ def write_report(out_dir, summary: dict, results: list[dict]) -> Path:
     L += ["", "### Physics checks (MuJoCo contacts, independent of the analytic statics)", "",
           f"- Tipping facets ({fc['n']}): the foot that must unload carries at most "
           f"{_pct(fc['max_force_rel'])} of its base's weight at the onset ({fc['within_tol']} / {fc['n']} within "
-          f"{_pct(TOL.foot_force_rel)}). In most of them it was already unloaded before the boundary: the "
-          "mid-range tension reference drives the distribution onto the tipping row while still feasible, so "
-          "the base stands at zero tipping margin (finding below).",
+          f"{_pct(TOL.foot_force_rel)}). Before the boundary the distribution keeps a tipping margin (up to "
+          "5 % of the base weight's moment, `tension.TIPPING_MARGIN`), which shrinks to zero only at the AWS "
+          "boundary, so the foot unloads exactly there.",
           f"- Measured tipping margins (foot normal force x contact span: N_r d = -m_Cl, N_l d = m_Cr) vs the "
           f"analytic ones at the same state, bases seated: median worst-per-case {_pct(st['tip_margin_rel']['median'])}, "
           f"worst {_pct(st['tip_margin_rel']['worst'])} of the base's weight moment m_b g d / 2 "
@@ -287,11 +287,12 @@ def write_report(out_dir, summary: dict, results: list[dict]) -> Path:
     L += ["## Findings", "",
           "- Static onsets agree with the analytic boundary to about one simulation step; the error is the "
           "ramp's resolution, not a model difference.",
-          "- Light bases in tipping mode often stand at exactly zero tipping margin: the tension distribution "
-          "(closest to mid-range tensions) is clipped by a tipping row while still feasible, so one foot carries "
-          "0 N and the base creeps up by microns; when the margin returns it drops back with a small impact. "
-          "Measured-vs-analytic margins are compared only while all feet are seated (the fraction excluded is "
-          "in each case's JSON). A distribution with a tipping safety margin would avoid this.",
+          "- A distribution that is only clipped by the tipping rows (no margin) holds light bases at exactly "
+          "zero tipping margin while the wrench is still feasible: one foot carries 0 N and the base creeps up "
+          "by microns until the lift-off detector fires (16 of 432 cases disagreed that way before the "
+          "distribution kept a margin). With the margin graded to zero at the boundary, every base stands "
+          "seated until the AWS boundary. Measured-vs-analytic margins are compared while all feet are seated "
+          "(the fraction excluded is in each case's JSON).",
           "- Along trajectories the analytic tipping moments (paper Eq. 7) are static: while the active base "
           "accelerates, the d'Alembert moment m_b h a of its own mass changes the foot forces by up to about "
           "m_b h a (150 kg x 0.35 m x ~2 m/s^2 = 100 N m at the smoothed speed changes). The worst errors (table: "
