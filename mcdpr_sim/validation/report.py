@@ -278,7 +278,7 @@ def write_report(out_dir, summary: dict, results: list[dict]) -> Path:
         f = lambda x: "-" if x is None else f"{x:.3f}"   # noqa: E731
         ev = "none" if t["simulated_t"] is None else f"{t['simulated_cause']} at {t['simulated_t']:.3f} s"
         oe = "-" if t["onset_error_s"] is None else f"{1e3 * t['onset_error_s']:+.1f} ms"
-        L.append(f"| {t['label']} | {t['times']} | {f(t['predicted_t_mu'])} | {f(t['predicted_t_nu'])} | {ev} | "
+        L.append(f"| {t['label']} | {', '.join(f'{x:g}' for x in t['times'])} | {f(t['predicted_t_mu'])} | {f(t['predicted_t_nu'])} | {ev} | "
                  f"{', '.join(t['predicted_rows']) or '-'} / {', '.join(t['simulated_rows']) or '-'} | {oe} | "
                  f"{f(t['mu_track_max_abs'])} N | {_pct(t['tip_margin_max_rel'])} / {_pct(t['tip_margin_inertia_max_rel'])} / {_pct(t.get('tip_margin_inertia_p95_rel'))} |")
     L += ["", "nu < 0 (a cable would need to reel faster than its speed limit) has no simulated counterpart: the "
