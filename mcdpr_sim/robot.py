@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
-from .tomlfile import read_toml
+from .tomlfile import load_toml
 
 ROLES = ("passive", "active")
 
@@ -346,11 +346,7 @@ def robot_from_dict(data: dict, source: str = "") -> Robot:
 
 def load_robot(path: str | Path) -> Robot:
     """Load a robot description from a TOML file (SI units). Raises RobotFileError."""
-    data = read_toml(path, RobotFileError, "robot", "scenarios/robots/planar_fastkit.toml")
-    try:
-        return robot_from_dict(data, source=str(path))
-    except RobotFileError as exc:
-        raise RobotFileError(f"{path}: {exc}") from None
+    return load_toml(path, RobotFileError, "robot", "scenarios/robots/planar_fastkit.toml", robot_from_dict)
 
 
 ROBOTS_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "robots"

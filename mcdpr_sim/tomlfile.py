@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
+from typing import Callable, TypeVar
+
+T = TypeVar("T")
 
 
 def read_toml(path: str | Path, error: type[ValueError], kind: str, example: str) -> dict:
@@ -18,3 +21,13 @@ def read_toml(path: str | Path, error: type[ValueError], kind: str, example: str
         return tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML ({exc}); fix the syntax at that line") from None
+
+
+def load_toml(path: str | Path, error: type[ValueError], kind: str, example: str,
+              from_dict: Callable[..., T]) -> T:
+    """``from_dict(data, source=path)`` of the file's TOML; its ``error`` gets the path as prefix."""
+    data = read_toml(path, error, kind, example)
+    try:
+        return from_dict(data, source=str(path))
+    except error as exc:
+        raise error(f"{path}: {exc}") from None

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from mcdpr_sim.errors import InputError
-from mcdpr_sim.tomlfile import read_toml
+from mcdpr_sim.tomlfile import load_toml
 
 TIME_LAWS = ("quintic",)
 SAMPLINGS = ("time", "path")
@@ -251,11 +251,7 @@ def task_from_dict(data: dict, source: str = "") -> Task:
 
 def load_task(path: str | Path) -> Task:
     """Load a task from a TOML file (SI units). Raises TaskFileError naming the field."""
-    data = read_toml(path, TaskFileError, "task", "scenarios/tasks/paper_pick_place.toml")
-    try:
-        return task_from_dict(data, source=str(path))
-    except TaskFileError as exc:
-        raise TaskFileError(f"{path}: {exc}") from None
+    return load_toml(path, TaskFileError, "task", "scenarios/tasks/paper_pick_place.toml", task_from_dict)
 
 
 def default_task() -> Task:
