@@ -1,7 +1,10 @@
-"""Compiled inner loops (numba) of the fast AWS method.
+"""Compiled inner loops (numba): AWS, tension set rows, scalar tension distribution.
 
-Each kernel computes exactly what a vectorised function in ``polytope.py`` /
-``aws.py`` defines, without the temporaries; tests compare them.
+Each kernel documents the function whose definition it computes. Where that
+definition also exists in numpy (geometry, statics, the batched closed form) the
+tests compare the two; the polytope kernels (Fourier-Motzkin elimination, vertex
+enumeration, facet search) are checked against the independent generic projection
+(vertex enumeration + Qhull) and against LPs.
 """
 
 from __future__ import annotations
