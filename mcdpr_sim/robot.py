@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
-from .tomlfile import load_toml
+from .tomlfile import checked_number, load_toml
 
 ROLES = ("passive", "active")
 
@@ -207,13 +207,7 @@ def _number(table: dict, key: str, where: str, *, minimum: float | None = None,
     name = f"{where}.{key}" if where else key
     if key not in table and default is not None:
         return float(default)
-    v = _get(table, key, where)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise _fail(name, f"expected a finite number, got {v!r}", "write a number in SI units")
-    if minimum is not None and (v < minimum or (strictly and v == minimum)):
-        rel = ">" if strictly else ">="
-        raise _fail(name, f"must be {rel} {minimum}, got {v}", f"use a value {rel} {minimum}")
-    return float(v)
+    return checked_number(_get(table, key, where), name, RobotFileError, minimum=minimum, strictly=strictly)
 
 
 def _point(v: Any, name: str) -> tuple[float, float]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 from typing import Callable, TypeVar
@@ -31,3 +32,15 @@ def load_toml(path: str | Path, error: type[ValueError], kind: str, example: str
         return from_dict(data, source=str(path))
     except error as exc:
         raise error(f"{path}: {exc}") from None
+
+
+def checked_number(v, name: str, error: type[ValueError], *, minimum: float | None = None,
+                   strictly: bool = False) -> float:
+    """``v`` as a float if it is a finite number (>= or, ``strictly``, > ``minimum``); else
+    ``error("<name>: <problem>; <fix>")``."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise error(f"{name}: expected a finite number, got {v!r}; write a number in SI units")
+    if minimum is not None and (v < minimum or (strictly and v == minimum)):
+        rel = ">" if strictly else ">="
+        raise error(f"{name}: must be {rel} {minimum}, got {v}; use a value {rel} {minimum}")
+    return float(v)

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from mcdpr_sim.errors import InputError
-from mcdpr_sim.tomlfile import load_toml
+from mcdpr_sim.tomlfile import checked_number, load_toml
 
 TIME_LAWS = ("quintic",)
 SAMPLINGS = ("time", "path")
@@ -153,12 +153,7 @@ def _fail(name: str, problem: str, fix: str) -> TaskFileError:
 
 
 def _num(v: Any, name: str, *, minimum: float | None = None, strictly: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise _fail(name, f"expected a finite number, got {v!r}", "write a number in SI units")
-    if minimum is not None and (v < minimum or (strictly and v == minimum)):
-        rel = ">" if strictly else ">="
-        raise _fail(name, f"must be {rel} {minimum}, got {v}", f"use a value {rel} {minimum}")
-    return float(v)
+    return checked_number(v, name, TaskFileError, minimum=minimum, strictly=strictly)
 
 
 def _vec(v: Any, n: int, name: str, *, minimum: float | None = None) -> tuple[float, ...]:
