@@ -240,11 +240,23 @@ def resolve_backends(backend: str | None = None) -> tuple[str, ...]:
 
 def process_backend() -> str | None:
     """The GL platform this process's PyOpenGL is bound to (``'egl'``, ``'osmesa'``,
-    another platform's lower-case name such as ``'glx'``), or None while unbound."""
+    another platform's lower-case name such as ``'linux'`` or ``'glx'``), or None while unbound.
+
+    Read from the platform plugin PyOpenGL marked as loaded (``PlatformPlugin.loaded``,
+    in PyOpenGL 3.1 and 4.x alike), not from the platform's class: PyOpenGL 4.0 uses one
+    ``LinuxPlatform`` class for egl, glx and wayland alike.
+    """
     plat = sys.modules.get("OpenGL.platform")
-    if plat is None:
+    if plat is None or getattr(plat, "PLATFORM", None) is None:
         return None
-    name = type(getattr(plat, "PLATFORM", None)).__name__.lower()
+    try:
+        from OpenGL.plugins import PlatformPlugin
+        loaded = [p.name.lower() for p in PlatformPlugin.registry if getattr(p, "loaded", False)]
+    except (ImportError, AttributeError):   # a PyOpenGL without the plugin registry
+        loaded = []
+    if loaded:
+        return loaded[0]
+    name = type(plat.PLATFORM).__name__.lower()
     for b in BACKENDS:
         if name.startswith(b):
             return b

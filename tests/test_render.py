@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -108,6 +109,35 @@ def test_video_egl(scene, tmp_path):
 def test_video_osmesa(scene, tmp_path):
     _require("osmesa")
     _check_video(scene, "osmesa", tmp_path / "osmesa.mp4")
+
+
+@pytest.mark.parametrize("backend", render.BACKENDS)
+def test_process_backend_names_the_bound_platform(backend):
+    """A fresh process bound to ``backend`` reports it, and renders there without a child.
+
+    PyOpenGL 4.0 uses one ``LinuxPlatform`` class for egl, glx and wayland, so a check on the
+    platform's class name said 'linux' and sent every egl render to a child process.
+    """
+    _require(backend)
+    code = textwrap.dedent("""
+        import sys, numpy as np
+        from mcdpr_sim import mjcf, render
+        from mcdpr_sim.robot import default_robot
+        assert render.process_backend() is None
+        r = default_robot(); m = mjcf.build_model(r); d = mjcf.make_data(m)
+        log = render.RenderLog([0.0, 1.0], np.tile(d.qpos, (2, 1)), np.full((2, 4), 10.0), [0, 0], [0, 0])
+        res = render.render_still(r, m, log, sys.argv[2], backend=sys.argv[1], width=64, height=48)
+        import OpenGL
+        print(render.process_backend(), res.in_subprocess, OpenGL.__version__)
+    """)
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    env.pop("MUJOCO_GL", None)
+    with tempfile.TemporaryDirectory() as tmp:
+        p = subprocess.run([sys.executable, "-c", code, backend, str(Path(tmp) / "x.png")], env=env,
+                           capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    bound, in_child, version = p.stdout.split()[-3:]
+    assert (bound, in_child) == (backend, "False"), f"PyOpenGL {version}: {p.stdout}"
 
 
 def test_backends_render_the_same_scene(scene):
