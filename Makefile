@@ -23,14 +23,14 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 models: $(STAMP)
-	$(BIN)/mcdpr models
+	$(BIN)/mcdpr models --out models
 
 # Refresh constraints.txt: resolve the newest versions pyproject.toml allows in a scratch venv.
 lock:
 	rm -rf .venv-lock && $(PY) -m venv .venv-lock
 	.venv-lock/bin/pip install --quiet --upgrade pip
 	.venv-lock/bin/pip install --quiet '.[test]'
-	{ sed -n '/^#/p' constraints.txt; .venv-lock/bin/pip freeze --exclude-editable | grep -v '^mcdpr-sim'; } > constraints.new
+	{ sed -n '/^#/p' constraints.txt; .venv-lock/bin/pip freeze --all --exclude-editable | grep -v '^mcdpr-sim\|^pip=='; } > constraints.new
 	mv constraints.new constraints.txt && rm -rf .venv-lock
 
 clean:

@@ -21,8 +21,8 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from support import sample_configs  # noqa: E402
 
-from mcdpr_sim.aws import aws, capacity_margin  # noqa: E402
-from mcdpr_sim.projection import capacity_margin_generic  # noqa: E402
+from mcdpr_sim.analytic.aws import aws, capacity_margin  # noqa: E402
+from mcdpr_sim.analytic.projection import capacity_margin_generic  # noqa: E402
 from mcdpr_sim.robot import default_robot  # noqa: E402
 
 

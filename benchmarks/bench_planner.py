@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcdpr_sim.projection import capacity_margin_generic
+from mcdpr_sim.analytic.projection import capacity_margin_generic
 from mcdpr_sim.robot import default_robot
 from planners.dp import solve
 from planners.export import plan_dict, write_plan

@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mcdpr_sim import mjcf, render
+from mcdpr_sim import mjcf
+from mcdpr_sim.render import offscreen as render
 from mcdpr_sim.robot import default_robot
 
 

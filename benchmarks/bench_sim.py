@@ -24,9 +24,10 @@ from pathlib import Path  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mcdpr_sim import mjcf, sim  # noqa: E402
+from mcdpr_sim import mjcf
+from mcdpr_sim.control.tension import distribute  # noqa: E402
 from mcdpr_sim.robot import default_robot  # noqa: E402
-from mcdpr_sim.tension import distribute  # noqa: E402
+from mcdpr_sim.sim import runner as sim  # noqa: E402
 from planners.dp import solve  # noqa: E402
 from planners.export import plan_dict, write_plan  # noqa: E402
 from planners.maps import build_maps  # noqa: E402

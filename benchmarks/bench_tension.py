@@ -25,8 +25,8 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from support import sample_configs, variant  # noqa: E402
 
+from mcdpr_sim.control.tension import Status, solve_closed_form, solve_qp, tension_problem  # noqa: E402
 from mcdpr_sim.robot import default_robot  # noqa: E402
-from mcdpr_sim.tension import Status, solve_closed_form, solve_qp, tension_problem  # noqa: E402
 
 ROBOTS = {"default": default_robot, "light": lambda: variant(base_mass=8.0),
           "pretension": lambda: variant(tau_min=5.0, tau_max=60.0)}

@@ -1,12 +1,12 @@
 """The ``mcdpr`` command: one subcommand per main job.
 
-    mcdpr paper     the paper case end to end, outputs under renders/
+    mcdpr paper     the paper case end to end, outputs under ./renders/
     mcdpr margin    capacity and twist margins of one configuration (JSON)
     mcdpr plan      plan a task (efficiency maps, DP, time sets, Pareto, plans)
     mcdpr simulate  run a plan in MuJoCo under the closed-loop controller (log + JSON)
     mcdpr render    MP4 video (and a PNG still) of a simulation log
     mcdpr validate  predicted margins against simulated events: campaign and report
-    mcdpr models    regenerate the committed MJCF models under models/
+    mcdpr models    write the MuJoCo models (MJCF) of the shipped robots
 
 Errors in the inputs print one line with the fix and exit with status 2.
 """
@@ -20,27 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .gl import check_requested_backend
-from .robot import ROBOTS_DIR, load_robot
+from mcdpr_sim.render.gl import check_requested_backend
+from mcdpr_sim import __version__
+from mcdpr_sim.robot import resolve_robot
+from mcdpr_sim.robot.errors import InputError
 
-ROOT = Path(__file__).resolve().parent.parent
+#: Every default output goes under ./renders of the current directory.
+RENDERS = Path("renders")
 
 
 class UsageError(InputError):
     """Bad command-line input: the message is printed as one line."""
-
-
-def resolve_robot(name_or_path: str):
-    """A robot file path, or the name of one in scenarios/robots/ (e.g. planar_fastkit)."""
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return load_robot(p)
-    candidate = ROBOTS_DIR / f"{name_or_path}.toml"
-    if candidate.is_file():
-        return load_robot(candidate)
-    known = ", ".join(sorted(f.stem for f in ROBOTS_DIR.glob("*.toml")))
-    raise UsageError(f"unknown robot {name_or_path!r}; give a .toml path or one of: {known}")
 
 
 def _floats(text: str, n: int, what: str, unit: str) -> np.ndarray:
@@ -54,8 +44,8 @@ def _floats(text: str, n: int, what: str, unit: str) -> np.ndarray:
 
 
 def cmd_margin(a) -> int:
-    from .ats import twist_margin
-    from .aws import Status, capacity_margin
+    from mcdpr_sim.analytic.ats import twist_margin
+    from mcdpr_sim.analytic.aws import Status, capacity_margin
 
     robot = resolve_robot(a.robot)
     rho = _floats(a.rho, robot.n_bases, "rho", "m (one per base)")
@@ -79,9 +69,9 @@ def cmd_plan(a) -> int:
 
 
 def cmd_simulate(a) -> int:
-    from .events import Cause
-    from .replay import render_run
-    from .sim import run_plan
+    from mcdpr_sim.render.replay import render_run
+    from mcdpr_sim.sim.events import Cause
+    from mcdpr_sim.sim.runner import run_plan
 
     robot = resolve_robot(a.robot)
     if not Path(a.plan).is_file():
@@ -102,9 +92,9 @@ def cmd_simulate(a) -> int:
 
 
 def cmd_render(a) -> int:
-    from .events import Event
-    from .replay import render_run
-    from .sim import read_log
+    from mcdpr_sim.render.replay import render_run
+    from mcdpr_sim.sim.events import Event
+    from mcdpr_sim.sim.logs import read_log
 
     robot = resolve_robot(a.robot)
     if not Path(a.log).is_file():
@@ -129,7 +119,7 @@ def cmd_render(a) -> int:
 
 
 def cmd_validate(a) -> int:
-    from .validation import run_campaign
+    from mcdpr_sim.validation import run_campaign
 
     summary = run_campaign(Path(a.out), quick=a.quick, workers=a.workers, progress=True)
     print(json.dumps(summary, indent=2, default=str))
@@ -137,13 +127,15 @@ def cmd_validate(a) -> int:
 
 
 def cmd_models(a) -> int:
-    from .mjcf import main as mjcf_main
+    from mcdpr_sim.mjcf import regenerate_models
 
-    return mjcf_main([])
+    for folder in regenerate_models(Path(a.out)):
+        print(f"wrote {folder}")
+    return 0
 
 
 def cmd_paper(a) -> int:
-    from .paper import run_paper
+    from mcdpr_sim.paper import run_paper
 
     run_paper(Path(a.out), quick=a.quick, render=not a.no_render, validate=not a.no_validate)
     return 0
@@ -151,12 +143,13 @@ def cmd_paper(a) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="mcdpr", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("paper", help="run the paper case end to end (plan, figures, summary) under renders/",
                        description="Plan the paper's pick-and-place task on the planar FASTKIT, write the figures, "
                                    "the selected Pareto plans and a summary under OUT.")
-    p.add_argument("--out", default=str(ROOT / "renders"), help="output folder (default renders/)")
+    p.add_argument("--out", default=str(RENDERS), help="output folder (default renders/)")
     p.add_argument("--quick", action="store_true", help="coarse grids: a smoke run in seconds")
     p.add_argument("--no-render", action="store_true", help="skip the videos")
     p.add_argument("--no-validate", action="store_true", help="skip the validation campaign")
@@ -164,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("margin", help="capacity margin mu and twist margin nu of one configuration (JSON)",
                        description="Print mu (AWS with base tipping, Eq. 23) and nu (ATS, Eq. 33) as JSON.")
-    p.add_argument("--robot", default="planar_fastkit", help="robot name in scenarios/robots/ or a .toml path")
+    p.add_argument("--robot", default="planar_fastkit", help="a shipped robot's name (planar_fastkit, light_bases, ...) or a .toml path")
     p.add_argument("--rho", required=True, help="base positions in m, comma-separated, e.g. 0,2.0")
     p.add_argument("--pose", required=True, help="platform x,y,phi in m, m, rad, e.g. 1.0,1.0,0")
     p.add_argument("--wrench", help="required wrench fx,fy,m in N, N, N m (default: the platform's weight)")
@@ -175,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan a task: maps, optimal base scheme, time sets, Pareto front, plan files",
                        description="Solve the paper's bi-objective problem (43) for a task file.")
     p.add_argument("--task", help="task TOML (default scenarios/tasks/paper_pick_place.toml)")
-    p.add_argument("--out", default=str(ROOT / "renders" / "planner"), help="output folder")
+    p.add_argument("--out", default=str(RENDERS / "planner"), help="output folder")
     p.add_argument("--quick", action="store_true", help="coarse grids")
     p.set_defaults(fn=cmd_plan)
 
@@ -184,7 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "a JSON summary: events, tracking error, mu at the measured state.")
     p.add_argument("plan", help="plan file (JSON), e.g. renders/planner/plans/P1.json")
     p.add_argument("--robot", default="planar_fastkit", help="robot name or .toml (must match the plan)")
-    p.add_argument("--out", default=str(ROOT / "renders" / "sim" / "run.npz"), help="log file (.npz)")
+    p.add_argument("--out", default=str(RENDERS / "sim" / "run.npz"), help="log file (.npz)")
     p.add_argument("--video", help="also render an MP4 here")
     p.add_argument("--gl", choices=["egl", "osmesa", "auto"], help="off-screen GL backend (default $MUJOCO_GL, then auto)")
     p.set_defaults(fn=cmd_simulate)
@@ -200,13 +193,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("validate", help="validation campaign: predicted margins vs simulated events, report",
                        description="Static boundary and trajectory campaigns over several robots; parallel, "
                                    "restartable; report under OUT.")
-    p.add_argument("--out", default=str(ROOT / "renders" / "validation"), help="output folder")
+    p.add_argument("--out", default=str(RENDERS / "validation"), help="output folder")
     p.add_argument("--quick", action="store_true", help="a representative subset (about a minute)")
     p.add_argument("--workers", type=int, help="processes (default: all cores)")
     p.set_defaults(fn=cmd_validate)
 
-    p = sub.add_parser("models", help="regenerate the committed MJCF models under models/",
-                       description="Write models/<robot>/ (robot XML, scene XML, README) for every model robot.")
+    p = sub.add_parser("models", help="write the MJCF models of the shipped robots (make models: into models/)",
+                       description="Write OUT/<robot>/ (robot XML, scene XML, README) for every model robot.")
+    p.add_argument("--out", default=str(RENDERS / "models"),
+                   help="output folder (default renders/models; `make models` passes --out models)")
     p.set_defaults(fn=cmd_models)
     return ap
 

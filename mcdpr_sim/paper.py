@@ -30,15 +30,14 @@ def _plan_path_xy(plan_file: Path) -> np.ndarray:
 
 
 def run_paper(out: Path, quick: bool = False, render: bool = True, validate: bool = True) -> dict:
+    from mcdpr_sim.render.replay import render_run
+    from mcdpr_sim.sim.runner import run_plan
     from planners.paper_case import robot_for, run_paper_case
     from planners.task import default_task
 
-    from .replay import render_run
-    from .sim import run_plan
-
     out = Path(out)
     if render:                      # fail before minutes of work, not at the render stage
-        from .render import RenderBackendError, probe_backend, resolve_backends
+        from mcdpr_sim.render.offscreen import RenderBackendError, probe_backend, resolve_backends
 
         reasons = [probe_backend(b) for b in resolve_backends(None)]
         if all(reasons):
@@ -82,7 +81,7 @@ def run_paper(out: Path, quick: bool = False, render: bool = True, validate: boo
     summary["simulation"] = runs
 
     if validate:
-        from .validation import run_campaign
+        from mcdpr_sim.validation import run_campaign
 
         t0 = time.perf_counter()
         summary["validation"] = run_campaign(out / "validation", quick=True, progress=True)

@@ -1,7 +1,7 @@
 """Compiled inner loops (numba) of the planner.
 
 Each kernel computes exactly what a documented numpy function defines, without
-the large temporaries; ``tests/test_planner_kernels.py`` compares them:
+the large temporaries; ``tests/planners/test_planner_kernels.py`` compares them:
 
 * ``fold_lines``      = ``planners.maps.lines_reference`` (fold half-spaces into
   margin lines in x, the feasible interval, the exact two-stage pruning);

@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from mcdpr_sim.errors import InputError
 from mcdpr_sim.robot import Robot
+from mcdpr_sim.robot.errors import InputError
 
 from .dp import Scheme
 from .task import Task

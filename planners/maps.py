@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcdpr_sim.ats import ats
-from mcdpr_sim.aws import Status, aws
+from mcdpr_sim.analytic.ats import ats
+from mcdpr_sim.analytic.aws import Status, aws
 from mcdpr_sim.robot import Robot
 
 from . import _kernels as _k

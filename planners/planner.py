@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mcdpr_sim.errors import InputError
 from mcdpr_sim.robot import Robot
+from mcdpr_sim.robot.errors import InputError
 
 from .dp import Scheme, solve
 from .maps import EfficiencyMaps, build_maps

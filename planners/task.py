@@ -41,12 +41,12 @@ from typing import Any
 
 import numpy as np
 
-from mcdpr_sim.errors import InputError
-from mcdpr_sim.tomlfile import checked_number, load_toml
+from mcdpr_sim.robot import TASKS_DIR
+from mcdpr_sim.robot.errors import InputError
+from mcdpr_sim.robot.tomlfile import checked_number, load_toml
 
 TIME_LAWS = ("quintic",)
 SAMPLINGS = ("time", "path")
-TASKS_DIR = Path(__file__).resolve().parent.parent / "scenarios" / "tasks"
 
 
 class TaskFileError(InputError):

@@ -6,7 +6,7 @@ the pick point ending at rho_2 = r; one backward pass over segment 2 for every t
 gives U2[t2, r], the best sum from the pick point starting at r. With the dwell
 window at the pick point, f2(t1, t2) = max_r V1[t1, r] + windowmax(U2[t2], w_dwell)[r].
 
-Monotonicity (what physics guarantees, tested in tests/test_planner_timesets.py):
+Monotonicity (what physics guarantees, tested in tests/planners/test_planner_timesets.py):
 the required twist is v_k / T, and nu is concave in 1/T with nu(0) >= 0 wherever the
 ATS holds the origin, so twist feasibility at T implies it at every T' > T; the
 required wrench is c_k + e_k / T^2 and mu is concave in 1/T^2, so wrench feasibility
@@ -30,6 +30,7 @@ from . import _kernels as _k
 from .dp import stage_weights, window_cells, window_max
 from .maps import EfficiencyMaps
 from .task import Task
+
 
 @dataclass(frozen=True)
 class TimeSets:

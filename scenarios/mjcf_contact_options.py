@@ -21,9 +21,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from mcdpr_sim import mjcf, statics  # noqa: E402
-from test_mjcf import (foot_lifts, hold_tensions, internal_force_ramp, random_configurations,  # noqa: E402
-                       weight_moment)
+from test_mjcf import foot_lifts, hold_tensions, internal_force_ramp, random_configurations, weight_moment  # noqa: E402
+
+from mcdpr_sim import mjcf
+from mcdpr_sim.analytic import statics  # noqa: E402
 
 # --- knobs
 ROBOTS = ("planar_fastkit", "light_bases", "asymmetric")

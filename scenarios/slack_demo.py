@@ -24,12 +24,12 @@ SEED = 3                                                  # directions tried in 
 RENDER = not SHORT
 # -----------------------------------------------------------------------------------------
 
-from mcdpr_sim import sim  # noqa: E402
-from mcdpr_sim.boundary import ray_exit  # noqa: E402
-from mcdpr_sim.events import Cause  # noqa: E402
-from mcdpr_sim.replay import render_run  # noqa: E402
+from mcdpr_sim.analytic.boundary import ray_exit  # noqa: E402
+from mcdpr_sim.control.tension import Mode  # noqa: E402
+from mcdpr_sim.render.replay import render_run  # noqa: E402
 from mcdpr_sim.robot import default_robot  # noqa: E402
-from mcdpr_sim.tension import Mode  # noqa: E402
+from mcdpr_sim.sim import runner as sim  # noqa: E402
+from mcdpr_sim.sim.events import Cause  # noqa: E402
 
 robot = default_robot()
 w0 = np.array([0.0, robot.platform.mass * robot.gravity, 0.0])

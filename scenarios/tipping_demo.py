@@ -16,19 +16,21 @@ import numpy as np
 # --- knobs -------------------------------------------------------------------------------
 SHORT = os.environ.get("MCDPR_SHORT") == "1"              # smoke mode (tests): no video
 OUT = Path(os.environ.get("MCDPR_OUT", "renders")) / "scenarios" / "tipping_demo"
-ROBOT = "scenarios/robots/light_bases.toml"
+ROBOT = "light_bases"                 # a shipped robot name or a .toml path
 PULL_RATE = 5.0                                           # N/s of horizontal pull, +x
 TAU_REF = np.zeros(4)                                     # N: classic distribution nearest zero tension
 RENDER = not SHORT
 # -----------------------------------------------------------------------------------------
 
-from mcdpr_sim import mjcf, sim, statics  # noqa: E402
-from mcdpr_sim.events import Cause  # noqa: E402
-from mcdpr_sim.replay import render_run  # noqa: E402
-from mcdpr_sim.robot import load_robot  # noqa: E402
-from mcdpr_sim.tension import Mode, distribute  # noqa: E402
+from mcdpr_sim import mjcf
+from mcdpr_sim.analytic import statics  # noqa: E402
+from mcdpr_sim.control.tension import Mode, distribute  # noqa: E402
+from mcdpr_sim.render.replay import render_run  # noqa: E402
+from mcdpr_sim.robot import resolve_robot  # noqa: E402
+from mcdpr_sim.sim import runner as sim
+from mcdpr_sim.sim.events import Cause  # noqa: E402
 
-robot = load_robot(ROBOT)
+robot = resolve_robot(ROBOT)
 rho = robot.default_rho()
 pose = mjcf.default_pose(robot, rho)
 ramp = sim.WrenchRamp((0.0, robot.platform.mass * robot.gravity, 0.0), (1.0, 0.0, 0.0), PULL_RATE, t_start=0.2)

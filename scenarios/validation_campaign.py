@@ -14,7 +14,7 @@ from pathlib import Path
 from mcdpr_sim.validation.campaign import FULL, QUICK, Size, run_campaign
 
 # --------------------------------------------------------------------------- knobs
-OUT = Path(__file__).resolve().parent.parent / "renders" / "validation"
+OUT = Path("renders") / "validation"   # of the current directory
 QUICK_RUN = False           # True: the quick campaign (about a minute on 2 cores)
 WORKERS = None              # processes; None = every core
 PROGRESS = True

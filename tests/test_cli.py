@@ -76,9 +76,10 @@ def test_malformed_plan_is_one_line(tmp_path, capsys, body, needle):
 
 
 def test_render_refuses_a_log_of_another_robot(tmp_path, capsys):
-    from mcdpr_sim.sim import WrenchRamp, run_scenario
-    from mcdpr_sim.robot import default_robot
     import numpy as np
+
+    from mcdpr_sim.robot import default_robot
+    from mcdpr_sim.sim.runner import WrenchRamp, run_scenario
     log = tmp_path / "run.npz"
     run_scenario(default_robot(), np.array([0.0, 2.0]), np.array([1.0, 1.0, 0.0]),
                  WrenchRamp((0.0, 9.81, 0.0), (0.0, 0.0, 0.0), 0.0), duration=0.01, out=log)

@@ -29,7 +29,7 @@ from pathlib import Path
 from .cases import GROUPS, StaticCase, case_key, sample_static_cases
 from .static import run_static_case
 
-DEFAULT_OUT = Path(__file__).resolve().parents[2] / "renders" / "validation"
+DEFAULT_OUT = Path("renders") / "validation"     # of the current directory
 SEED = 2024
 
 

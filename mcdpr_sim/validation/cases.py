@@ -38,7 +38,7 @@ import mujoco
 import numpy as np
 
 from mcdpr_sim import mjcf
-from mcdpr_sim.aws import capacity_margin
+from mcdpr_sim.analytic.aws import capacity_margin
 from mcdpr_sim.robot import ROBOTS_DIR, Robot, load_robot
 
 #: Robots of the static campaign and the modes run on each (DESIGN.md: tipping binds only
@@ -62,7 +62,9 @@ PHI_MAX = 0.3                      # rad
 
 _ROOT = Path(__file__).resolve().parents[2]
 #: Modules whose source defines a case result (hashed into code_version).
-_CODE = {"static": ("mcdpr_sim/*.py", "mcdpr_sim/validation/cases.py", "mcdpr_sim/validation/static.py",
+_CODE = {"static": ("mcdpr_sim/*.py", "mcdpr_sim/robot/*.py", "mcdpr_sim/analytic/*.py", "mcdpr_sim/mjcf/*.py",
+                    "mcdpr_sim/control/*.py", "mcdpr_sim/sim/*.py", "mcdpr_sim/validation/cases.py",
+                    "mcdpr_sim/validation/static.py",
                     "mcdpr_sim/validation/margins.py", "planners/*.py"),
          "trajectory": ("mcdpr_sim/validation/trajectory.py",)}
 

@@ -36,12 +36,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from mcdpr_sim.boundary import ray_exit, ray_exits
-from mcdpr_sim.events import Cause
+from mcdpr_sim.analytic.boundary import ray_exit, ray_exits
+from mcdpr_sim.analytic.statics import OTHER_FOOT, tipping_moments, tipping_row_name
+from mcdpr_sim.control.tension import Mode, distribute
 from mcdpr_sim.robot import Robot
-from mcdpr_sim.sim import run_scenario
-from mcdpr_sim.statics import tipping_moments
-from mcdpr_sim.tension import OTHER_FOOT, Mode, distribute, tipping_row_name
+from mcdpr_sim.sim.events import Cause
+from mcdpr_sim.sim.runner import run_scenario
 
 from .cases import StaticCase, case_dict, robot_named, weight_wrench
 from .margins import tipping_margin_error, weight_moment

@@ -31,7 +31,7 @@ class Tolerance:
     tip_margin_rel: float = 0.01
     #: Capacity margin predicted at the plan's reference vs recomputed at the simulator's
     #: measured state (N, mixed N and N m). The platform tracks within ~0.1 mm and the base
-    #: within ~3 mm of its plan (tests/test_sim.py); mu changes ~1 N per 10 mm of base
+    #: within ~3 mm of its plan (tests/sim/test_sim.py); mu changes ~1 N per 10 mm of base
     #: position on the paper case, so 0.5 N.
     mu_track_abs: float = 0.5
     #: Trajectory event time vs the predicted first crossing of mu = 0 at the reference

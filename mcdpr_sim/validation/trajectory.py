@@ -31,12 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mcdpr_sim.ats import twist_margin
-from mcdpr_sim.aws import capacity_margin
-from mcdpr_sim.boundary import ray_exit
-
-from mcdpr_sim.sim import PlanReference, SimOptions, load_checked_plan, run_plan
-from mcdpr_sim.tension import distribute
+from mcdpr_sim.analytic.ats import twist_margin
+from mcdpr_sim.analytic.aws import capacity_margin
+from mcdpr_sim.analytic.boundary import ray_exit
+from mcdpr_sim.control.tension import distribute
+from mcdpr_sim.sim.runner import PlanReference, SimOptions, load_checked_plan, run_plan
 
 from .cases import TrajectoryCase, case_dict, robot_named
 from .margins import tension_margins, tipping_margin_error, tipping_margins

@@ -73,7 +73,7 @@
     <general name="tension_l_high" tendon="cable_l_high" ctrlrange="0 150" ctrllimited="true" gear="-1"/>
     <general name="tension_l_low" tendon="cable_l_low" ctrlrange="0 150" ctrllimited="true" gear="-1"/>
     <general name="tension_r_low" tendon="cable_r_low" ctrlrange="0 150" ctrllimited="true" gear="-1"/>
-    <general name="drive_left" joint="left_x" ctrlrange="-0.5 0.6" ctrllimited="true" input="pos" biastype="affine" gainprm="23687.1" biasprm="0 -23687.1 -753.982"/>
+    <general name="drive_left" joint="left_x" ctrlrange="-0.5 0.6" ctrllimited="true" biastype="affine" gainprm="23687.1" biasprm="0 -23687.1 -753.982"/>
   </actuator>
 
   <keyframe>

@@ -73,7 +73,7 @@
     <general name="tension_c21" tendon="cable_c21" ctrlrange="0 45" ctrllimited="true" gear="-1"/>
     <general name="tension_c12" tendon="cable_c12" ctrlrange="0 45" ctrllimited="true" gear="-1"/>
     <general name="tension_c22" tendon="cable_c22" ctrlrange="0 45" ctrllimited="true" gear="-1"/>
-    <general name="drive_mb2" joint="mb2_x" ctrlrange="1.1 4" ctrllimited="true" input="pos" biastype="affine" gainprm="592176" biasprm="0 -592176 -18849.6"/>
+    <general name="drive_mb2" joint="mb2_x" ctrlrange="1.1 4" ctrllimited="true" biastype="affine" gainprm="592176" biasprm="0 -592176 -18849.6"/>
   </actuator>
 
   <keyframe>

@@ -1,0 +1,121 @@
+"""Kinematics with moving bases and the Available Twist Set (paper Eq. 24-33).
+
+Cable i of base j has length rate (time derivative of |A_i - B_i|)
+
+    ldot_i = u_i,x rho_dot_j - (W^T t)_i,        t = (p_x dot, p_y dot, omega)
+
+i.e. A t = B qdot with A = W^T (rows [u_i^T, r_i x u_i], Eq. 25) and
+B = [B_b, -I] acting on qdot = (rho_dot (p), ldot (q)); B_b[i, j] = u_i,x when
+cable i rides on base j (Eq. 30-32, our sign: u points from the platform to
+the exit). The paper's u has the opposite sign; with symmetric joint-speed
+limits both give the same ATS.
+
+ATS = {t : exists qdot within limits with A t = B qdot}, passive bases still.
+With one active base the only free variable beside t is its speed, which is
+eliminated exactly (Fourier-Motzkin) as for the AWS. nu is the capacity margin
+of the RTS vertices against the ATS facets (Eq. 33), units mixing m/s and rad/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcdpr_sim.analytic.aws import Status
+from mcdpr_sim.analytic.geometry import cable_geometry, wrench_matrix_from
+from mcdpr_sim.analytic.polytope import (
+    HalfSpaces,
+    as_vertex_sets,
+    eliminate_scalar,
+    enumerate_vertices,
+    facet_mask,
+    is_flat,
+    normalise_rows,
+)
+from mcdpr_sim.robot import Robot
+
+
+def kinematic_matrices(robot: Robot, rho: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A (..., q, 3) and B (..., q, p + q) with A t = B qdot, qdot = (rho_dot, ldot)."""
+    geo = cable_geometry(robot, rho, pose)
+    A = np.swapaxes(wrench_matrix_from(geo), -1, -2)
+    q, p = robot.n_cables, robot.n_bases
+    onehot = (robot.arrays.cable_base[:, None] == np.arange(p)[None, :]).astype(float)   # (q, p)
+    Bb = geo.u[..., 0][..., :, None] * onehot
+    B = np.concatenate([Bb, np.broadcast_to(-np.eye(q), Bb.shape[:-2] + (q, q))], -1)
+    return A, B
+
+
+def cable_rates(robot: Robot, rho: np.ndarray, pose: np.ndarray, twist: np.ndarray,
+                rho_dot: np.ndarray) -> np.ndarray:
+    """Cable length rates ldot (..., q) in m/s for platform twist (..., 3) and base speeds (..., p)."""
+    A, B = kinematic_matrices(robot, rho, pose)
+    p = robot.n_bases
+    return np.einsum("...qi,...i->...q", B[..., :p], rho_dot) - np.einsum("...qi,...i->...q", A, twist)
+
+
+@dataclass(frozen=True)
+class ATS:
+    """ATS half-spaces in twist space (m/s, m/s, rad/s) and Status codes (...)."""
+
+    halfspaces: HalfSpaces
+    status: np.ndarray
+
+    def margin(self, rts_vertices: np.ndarray) -> np.ndarray:
+        """Twist margin nu (...) for RTS vertices (..., V, 3) or one twist (..., 3); -inf unless OK.
+
+        Exact where >= 0 for any half-space set; exact everywhere with ``exact=True``.
+        """
+        pts = as_vertex_sets(rts_vertices, self.status.ndim)
+        return np.where(self.status == Status.OK, self.halfspaces.margin(pts), -np.inf)
+
+
+def _lifted(robot: Robot, rho, pose):
+    """Rows M [t, lam] <= d in (t, active-base speed); and the cable-degeneracy flag."""
+    a = robot.arrays
+    geo = cable_geometry(robot, rho, pose)
+    At = np.swapaxes(wrench_matrix_from(geo), -1, -2)              # (..., q, 3) = W^T
+    j = robot.active_base
+    e = geo.u[..., 0] * (a.cable_base == j) if j is not None else np.zeros_like(geo.length)
+    batch = geo.length.shape[:-1]
+    s = np.broadcast_to(a.speed_max, batch + (robot.n_cables,))
+    vmax = a.rho_dot_max[j] if j is not None else 0.0
+    # ldot = e lam - W^T t in [-s, s];  |lam| <= vmax.
+    M = np.concatenate([
+        np.concatenate([-At, e[..., None]], -1),
+        np.concatenate([At, -e[..., None]], -1),
+        np.broadcast_to(np.array([[0, 0, 0, 1.0], [0, 0, 0, -1.0]]), batch + (2, 4)),
+    ], -2)
+    d = np.concatenate([s, s, np.full(batch + (2,), vmax)], -1)
+    M, d, _ = normalise_rows(M, d)
+    return M, d, geo.degenerate.any(-1)
+
+
+def ats(robot: Robot, rho: np.ndarray, pose: np.ndarray, *, exact: bool = False) -> ATS:
+    """ATS at configurations rho (..., p), pose (..., 3); ``exact`` prunes to facets."""
+    M, d, degenerate = _lifted(robot, rho, pose)
+    hs = eliminate_scalar(M[..., :3], M[..., 3], d)
+    status = np.full(degenerate.shape, Status.OK, dtype=np.int8)
+    status[hs.infeasible] = Status.EMPTY
+    status[degenerate] = Status.DEGENERATE_CABLE
+    if not exact:
+        return ATS(hs, status)
+    # Vertices of the lifted polytope projected to t; facets hold 3 non-collinear ones.
+    x, ok = enumerate_vertices(M, d)
+    tv = x[..., :3]
+    tol = 1e-9 * np.maximum(np.abs(d).max(-1), 1.0)
+    facets = facet_mask(hs, tv, ok, tol)
+    flat = is_flat(tv, ok, tol)
+    status = np.where((status == Status.OK) & flat, Status.FLAT, status).astype(np.int8)
+    return ATS(hs.select(facets), status)
+
+
+def twist_margin(robot: Robot, rho: np.ndarray, pose: np.ndarray, rts_vertices: np.ndarray) -> np.ndarray:
+    """Exact twist margin nu (...) of RTS vertices (..., V, 3) or one twist (..., 3) (Eq. 33)."""
+    fast = ats(robot, rho, pose)
+    nu = fast.margin(rts_vertices)
+    outside = (fast.status == Status.OK) & (nu <= 1e-9)
+    if outside.any():
+        nu = np.where(outside, ats(robot, rho, pose, exact=True).margin(rts_vertices), nu)
+    return nu

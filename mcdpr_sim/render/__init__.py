@@ -1,0 +1,1 @@
+"""Off-screen rendering (EGL or OSMesa): videos and stills of simulation logs."""

@@ -1,0 +1,51 @@
+"""Videos of simulated runs: a ``sim.SimResult`` (or a log file) replayed by ``render``.
+
+The model is rebuilt from the robot and the run's first configuration, exactly as
+the simulator built it, and the logged MuJoCo qpos is replayed; cables are coloured
+by the logged tensions, the overlay shows mu / nu at the measured state and the
+events the run detected.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mcdpr_sim import mjcf
+from mcdpr_sim.render.offscreen import OverlayEvent, RenderLog, RenderResult, render_still, render_video
+from mcdpr_sim.robot import Robot
+
+
+def render_log(result_log: dict, events, planned_path: np.ndarray | None = None, stride: int = 1) -> RenderLog:
+    """RenderLog from a simulation log (per-step arrays) and its events, every ``stride`` steps.
+
+    mu / nu are computed every few steps by the simulator; between them the last value holds.
+    """
+    L = result_log
+    sel = np.arange(0, len(L["time"]), max(int(stride), 1))
+    t = L["time"][sel]
+    ms = L["margin_step"]
+    k = np.clip(np.searchsorted(ms, sel, side="right") - 1, 0, max(len(ms) - 1, 0))
+    mu = L["mu"][k] if len(ms) else np.full(len(sel), np.nan)
+    nu = L["nu"][k] if len(ms) else np.full(len(sel), np.nan)
+    ev = [OverlayEvent(float(e.onset if e.onset is not None else e.time), e.cause.value,
+                       f"{e.subject} {e.detail}".strip()) for e in events]
+    return RenderLog(time=t, qpos=L["qpos"][sel], tensions=L["tau"][sel], mu=mu, nu=nu, events=ev,
+                     planned_path=np.zeros((0, 2)) if planned_path is None else planned_path)
+
+
+def _model_for(robot: Robot, log: dict):
+    return mjcf.build_model(robot, log["rho"][0], log["pose"][0])
+
+
+def render_run(robot: Robot, log: dict, events, out_path: str | Path, *, planned_path=None, still: str | Path | None = None,
+               still_time: float | None = None, camera: str = "overview", backend: str | None = None,
+               progress: bool = False) -> RenderResult:
+    """MP4 of a run under ``out_path`` (and optionally a PNG still at ``still_time``)."""
+    model = _model_for(robot, log)
+    rl = render_log(log, events, planned_path)
+    res = render_video(robot, model, rl, out_path, camera=camera, backend=backend, progress=progress)
+    if still is not None:
+        render_still(robot, model, rl, still, time=still_time, camera=camera, backend=backend)
+    return res

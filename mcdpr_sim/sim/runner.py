@@ -1,0 +1,660 @@
+"""Closed-loop MuJoCo simulation of a plan or of a static wrench scenario, with a compact log.
+
+Two entry points, one loop (``control`` for the controller, ``events`` for the events):
+
+* ``run_plan(robot, plan_path)``: loads the planner's plan file (``planners.export``),
+  rejects it with ``PlanError`` (a ``PlanFileError``) if it is corrupt, for another
+  robot (fingerprint of the parsed parameters), outside the base bounds or speed
+  bounds, or if a passive base moves in it; builds the MuJoCo model at the plan's
+  first configuration (``mjcf.build_model``) and tracks the plan (platform pose,
+  active base rho_2(t)); the platform mass follows the plan's per-point mass (the
+  object picked at the junction is added to the platform body: ``body_mass`` and
+  ``body_inertia`` scaled by the same ratio), as the controller's model does.
+* ``run_scenario(robot, rho, pose, wrench, mode)``: static hold / wrench ramp. Every
+  base is braked at rho, the platform is held at pose by the same PD, and the
+  required wrench follows the program ``wrench(t)`` (N, N, N m), e.g. ``WrenchRamp``:
+  an external load ``f_ext = -w(t) - m g`` is applied to the platform
+  (``xfrc_applied``), so the cables must exert exactly w(t) to hold it. Used by the
+  validation campaigns: tipping and slack onsets under a slowly growing wrench.
+
+Loop (dt = the model's timestep, 1 ms): read the measured state (qpos, qvel) -> stop
+cleanly if it is not finite, diverging or tilted past ``stop_tilt_rad`` -> reference
+-> controller (tension distribution at the measured state) -> ctrl -> ``mj_step`` ->
+read what that step applied (tensions, contact forces, lengths, clearances: MuJoCo
+leaves them at the pre-integration state, i.e. at the logged time) -> stop on any
+MuJoCo warning (auto-reset disabled, so nothing is silently reset). Cost per step
+(``benchmarks/bench_sim.py``): the distribution is the compiled closed form
+(``tension.FastDistributor``); foot normal forces are read from ``efc_force`` (the
+values mj_contactForce gives), the state columns of the log are filled from the
+per-step qpos / qvel copies after the loop.
+
+Log (per step, N steps; paper frame, SI units; names in the header):
+
+==============  ========  ======================================================
+time            (N,)      s
+point           (N,)      path point index (last point with time <= t; -1 scenario)
+pose, pose_ref  (N, 3)    m, m, rad (measured, reference)
+twist, twist_ref (N, 3)   m/s, m/s, rad/s
+rho, rho_ref    (N, p)    m; rho_dot (N, p) m/s; tilt (N, p) rad (CCW)
+qpos            (N, nq)   MuJoCo qpos at t (replays: ``replay``, ``render``)
+tau             (N, q)    N, applied by the motors; length (N, q) m
+foot_force      (N, F)    N normal; foot_clearance (N, F) m (mj_geomDistance)
+w_ff, w_cmd     (N, 3)    N, N, N m: required (feedforward) and commanded wrench
+w_dist          (N, 3)    W tau of the distribution (analytic, measured configuration)
+residual        (N,)      |W tau - w_cmd|; status (N,) tension.Status; active (N, m) rows
+m_tip_left/right (N, p)   N m, analytic tipping moments (Eq. 7) at the measured state
+                          with the applied tensions (stands while left <= 0 <= right)
+margin_step     (M,)      steps where the margins were computed (every margin_stride)
+mu, mu_cables   (M,)      capacity margin of w_ff at the measured state with / without
+                          base tipping (aws.capacity_margin); nu (M,) twist margin of
+                          the measured twist (ats.twist_margin)
+==============  ========  ======================================================
+
+The file is an ``.npz`` (zip, deflate) with a ``header`` entry (UTF-8 JSON: schema,
+units, names, input hashes, options, events, stop) written atomically (temp file,
+then rename) with fixed zip timestamps: the same inputs give byte-identical files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time as _time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from mcdpr_sim import mjcf
+from mcdpr_sim.analytic.ats import twist_margin
+from mcdpr_sim.analytic.aws import capacity_margin
+from mcdpr_sim.analytic.statics import tipping_moments
+from mcdpr_sim.control.controller import (
+    BaseReference,
+    Controller,
+    ControllerConfig,
+    PoseReference,
+    drive_command,
+    required_wrench,
+)
+from mcdpr_sim.control.tension import Mode, row_names
+from mcdpr_sim.mjcf import frames
+from mcdpr_sim.robot import Robot
+from mcdpr_sim.sim.events import DEFAULT_THRESHOLDS, Event, Thresholds, detect_events, instability_event
+
+# The plan file format belongs to the planner (planners/export.py): read it with its own loader.
+from mcdpr_sim.sim.logs import LOG_SCHEMA, LOG_VERSION, write_log
+from planners.export import PlanFileError, check_robot, load_plan, robot_fingerprint
+
+#: Base-bound slack (m) and speed-bound slack (m/s) when checking a plan (planner rounding).
+BOUND_TOL = 1e-9
+SPEED_TOL = 1e-6
+
+UNITS = {
+    "time": "s", "pose": "m, m, rad", "twist": "m/s, m/s, rad/s", "rho": "m", "rho_dot": "m/s", "tilt": "rad",
+    "tau": "N", "length": "m", "foot_force": "N", "foot_clearance": "m", "wrench": "N, N, N m",
+    "m_tip": "N m", "mu": "N (mixed N, N m)", "nu": "m/s (mixed m/s, rad/s)",
+}
+
+
+class PlanError(PlanFileError):
+    """A plan the simulator refuses: corrupt, for another robot, or outside the base bounds."""
+
+
+# --------------------------------------------------------------------------- options and results
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Run options.
+
+    controller : tension mode, PD gains, tension reference.
+    thresholds : event thresholds (``events.Thresholds``).
+    settle_s : s simulated after the plan's last point (holding the end pose).
+    margin_stride : compute mu / nu every this many steps (after the run, batched).
+    base_smooth_s : s, smoothing width of the base reference (``control.BaseReference``).
+    stop_tilt_rad : stop the run when a base tilts past this (it has fallen; 0.3 rad).
+    max_speed : stop as diverging when any |qvel| exceeds this (m/s or rad/s).
+    physics : ``mjcf.PhysicsOptions`` of the model.
+    """
+
+    controller: ControllerConfig = ControllerConfig()
+    thresholds: Thresholds = DEFAULT_THRESHOLDS
+    settle_s: float = 0.5
+    margin_stride: int = 10
+    base_smooth_s: float = 0.1
+    stop_tilt_rad: float = 0.3
+    max_speed: float = 50.0
+    physics: mjcf.PhysicsOptions = mjcf.DEFAULT_OPTIONS
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Why the run ended: 'completed', 'fallen' (a base tilted past stop_tilt_rad) or
+    'instability'; at time s (the last logged step + dt) and step."""
+
+    reason: str
+    time: float
+    step: int
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """A run: per-step arrays (module doc), header dict, events, stop, log path (None if not written),
+    and wall-clock timings (s) of the loop, the controller and the post-processing."""
+
+    log: dict
+    header: dict
+    events: list[Event]
+    stop: Stop
+    path: Path | None = None
+    timings: dict = field(default_factory=dict)
+
+    def tracking_error(self) -> np.ndarray:
+        """Platform position error |p_ref - p| (N,) m."""
+        e = self.log["pose_ref"][:, :2] - self.log["pose"][:, :2]
+        return np.hypot(e[:, 0], e[:, 1])
+
+    def events_of(self, cause) -> list[Event]:
+        return [e for e in self.events if e.cause == cause]
+
+
+# --------------------------------------------------------------------------- plans
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A checked plan: arrays (K points) and provenance.
+
+    time (K,) s, pose/velocity/acceleration (K, 3), mass (K,) kg, rho (K, p) m,
+    sha256 of the file, data (the parsed JSON), path.
+    """
+
+    time: np.ndarray
+    pose: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    mass: np.ndarray
+    rho: np.ndarray
+    sha256: str
+    data: dict
+    path: str
+
+
+def _arr(pts: dict, key: str, shape: tuple, where: str) -> np.ndarray:
+    try:
+        a = np.asarray(pts[key], float)
+    except (KeyError, TypeError, ValueError):
+        raise PlanError(f"{where}: points.{key} is missing or not numeric; re-export the plan") from None
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise PlanError(f"{where}: points.{key} has shape {a.shape} (expected {shape}) or non-finite entries; "
+                        "re-export the plan")
+    return a
+
+
+def check_plan(plan: dict, robot: Robot, where: str = "plan") -> dict:
+    """Arrays of a parsed plan after checking it against ``robot``; raises PlanError.
+
+    Checks: made for this robot (``planners.export.check_robot``), numeric and finite
+    arrays of consistent length, non-decreasing times, every base within
+    [rho_min, rho_max], passive bases at their fixed rho, the active base within its
+    speed bound between points, positive masses, a platform between the exits at the
+    first point (``mjcf.validate_configuration``).
+    """
+    try:
+        check_robot(plan, robot, where=where)
+    except PlanFileError as exc:
+        raise PlanError(str(exc)) from None
+    pts = plan.get("points")
+    if not isinstance(pts, dict) or not isinstance(pts.get("time"), list) or not pts["time"]:
+        raise PlanError(f"{where}: no points.time; re-export the plan")
+    K, p = len(pts["time"]), robot.n_bases
+    a = {"time": _arr(pts, "time", (K,), where), "pose": _arr(pts, "pose", (K, 3), where),
+         "velocity": _arr(pts, "velocity", (K, 3), where), "acceleration": _arr(pts, "acceleration", (K, 3), where),
+         "mass": _arr(pts, "mass", (K,), where), "rho": _arr(pts, "rho", (K, p), where)}
+    if np.any(np.diff(a["time"]) < 0) or a["time"][0] < 0:
+        raise PlanError(f"{where}: points.time must start at >= 0 s and never decrease; re-export the plan")
+    if np.any(a["mass"] <= 0):
+        raise PlanError(f"{where}: points.mass must be > 0 kg")
+    dt = np.diff(a["time"])
+    for j, b in enumerate(robot.bases):
+        r = a["rho"][:, j]
+        if not b.is_active and np.any(np.abs(r - b.rho) > BOUND_TOL):
+            k = int(np.flatnonzero(np.abs(r - b.rho) > BOUND_TOL)[0])
+            raise PlanError(f"{where}: passive base {b.name!r} moves in the plan (rho = {r[k]:.6g} m at k={k}, "
+                            f"fixed at {b.rho} m); a passive base holds")
+        bad = np.flatnonzero((r < b.rho_min - BOUND_TOL) | (r > b.rho_max + BOUND_TOL))
+        if bad.size:
+            k = int(bad[0])
+            raise PlanError(f"{where}: base {b.name!r} at rho = {r[k]:.6g} m at point k={k} is outside its bounds "
+                            f"[{b.rho_min}, {b.rho_max}] m ({bad.size} points); plan again within the bounds")
+        dr = np.abs(np.diff(r))
+        fast = np.flatnonzero(dr > b.rho_dot_max * dt + SPEED_TOL * np.maximum(dt, 1e-3))
+        if fast.size:
+            k = int(fast[0])
+            v = dr[k] / dt[k] if dt[k] > 0 else math.inf
+            raise PlanError(f"{where}: base {b.name!r} moves {dr[k]:.6g} m in {dt[k]:.6g} s between points "
+                            f"{k} and {k + 1} ({v:.4g} m/s > rho_dot_max = {b.rho_dot_max} m/s)")
+    try:
+        mjcf.validate_configuration(robot, a["rho"][0], a["pose"][0])
+    except mjcf.ModelBuildError as exc:
+        raise PlanError(f"{where}: first point cannot be simulated: {exc}") from None
+    return a
+
+
+def load_checked_plan(path, robot: Robot) -> Plan:
+    """Read a plan file (``planners.export.load_plan``) and ``check_plan`` it; raises PlanError."""
+    path = Path(path)
+    try:
+        data = load_plan(path)
+    except PlanFileError as exc:
+        raise PlanError(str(exc)) from None
+    except (UnicodeDecodeError, OSError) as exc:
+        raise PlanError(f"{path}: cannot be read as a plan file ({exc})") from None
+    a = check_plan(data, robot, where=str(path))
+    return Plan(**a, sha256=hashlib.sha256(path.read_bytes()).hexdigest(), data=data, path=str(path))
+
+
+# --------------------------------------------------------------------------- wrench programs
+
+
+@dataclass(frozen=True)
+class WrenchRamp:
+    """w(t) = w0 + rate * clip(t - t_start, 0, t_stop - t_start) * direction (N, N, N m).
+
+    w0 (3,), direction (3,) (used as given: scale it for mixed units), rate per s,
+    t_start s (hold w0 before), t_stop s (hold after; inf = keep ramping).
+    """
+
+    w0: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    rate: float
+    t_start: float = 0.0
+    t_stop: float = math.inf
+
+    def __call__(self, t: float) -> np.ndarray:
+        s = min(max(t - self.t_start, 0.0), self.t_stop - self.t_start)
+        return np.asarray(self.w0, float) + self.rate * s * np.asarray(self.direction, float)
+
+    def time_of(self, w_along: float) -> float:
+        """Time (s) at which the ramp has advanced ``w_along`` (units of rate * s) along direction."""
+        return self.t_start + w_along / self.rate
+
+
+# --------------------------------------------------------------------------- sources (references per step)
+
+
+class PlanReference:
+    """References of a plan at time t (s): pose, twist, required wrench, mass, inertia,
+    point index, base positions and speeds (``at``), as the controller follows them."""
+
+    point_valid = True
+
+    def __init__(self, robot: Robot, plan: Plan, smooth_s: float):
+        self.pose_ref = PoseReference(plan.time, plan.pose, plan.velocity, plan.acceleration, plan.mass)
+        self.base_ref = BaseReference(plan.time, plan.rho, smooth_s)
+        self.g = float(robot.gravity)
+        self.m0, self.I0 = robot.platform.mass, robot.platform.inertia
+
+    def at(self, t):
+        p, v, a, k, m = self.pose_ref.at(t)
+        inertia = self.I0 * m / self.m0
+        w = required_wrench(m, inertia, a, self.g)
+        rho, rho_dot = self.base_ref.at(t)
+        return p, v, w, m, inertia, k, rho, rho_dot, None
+
+
+class _ScenarioSource:
+    point_valid = False
+
+    def __init__(self, robot: Robot, rho, pose, wrench: Callable[[float], np.ndarray]):
+        self.pose = np.asarray(pose, float)
+        self.rho = np.asarray(rho, float)
+        self.wrench = wrench
+        self.m, self.I = robot.platform.mass, robot.platform.inertia
+        self.weight = np.array([0.0, self.m * robot.gravity, 0.0])
+        self.zero = np.zeros(3)
+        self.zp = np.zeros(len(self.rho))
+
+    def at(self, t):
+        w = np.asarray(self.wrench(t), float)
+        # External load that the cables must balance: w + m g + f_ext = 0.
+        f_ext = self.weight - w
+        return self.pose, self.zero, w, self.m, self.I, -1, self.rho, self.zp, f_ext
+
+
+# --------------------------------------------------------------------------- the loop
+
+
+_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+
+
+def _set_platform_mass(model, data, idx, m, inertia):
+    """Platform mass (kg) and inertia (kg m^2) in the model, constants recomputed, state kept.
+
+    MuJoCo caches the mass of simple dofs (``dof_M0``): without ``mj_setConst`` gravity
+    would see the new mass and the mass matrix the old one. mj_setConst uses ``data``
+    as scratch, so the integration state is saved and restored around it.
+    """
+    b = idx.platform_body
+    if model.body_mass[b] == m and np.all(model.body_inertia[b] == inertia):
+        return
+    state = np.empty(mujoco.mj_stateSize(model, _STATE))
+    mujoco.mj_getState(model, data, state, _STATE)
+    model.body_mass[b] = m
+    model.body_inertia[b] = inertia
+    mujoco.mj_setConst(model, data)
+    mujoco.mj_setState(model, data, state, _STATE)
+    mujoco.mj_forward(model, data)
+
+
+def _model_sha(model: mujoco.MjModel) -> str:
+    buf = np.zeros(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    return hashlib.sha256(buf.tobytes()).hexdigest()
+
+
+def _index(ix) -> slice | np.ndarray:
+    """A regular index array as the equivalent slice (views instead of fancy-index copies)."""
+    ix = np.asarray(ix, int).reshape(-1)
+    if ix.size == 0 or np.any(ix < 0):
+        return ix
+    step = int(ix[1] - ix[0]) if ix.size > 1 else 1
+    if step > 0 and np.array_equal(ix, ix[0] + step * np.arange(ix.size)):
+        return slice(int(ix[0]), int(ix[-1]) + 1, step)
+    return ix
+
+
+class _FootForces:
+    """``mjcf.foot_normal_forces`` from the contact list and ``efc_force`` directly.
+
+    mj_contactForce's normal component is ``efc_force[efc_address]`` for an elliptic
+    cone or a frictionless (dim 1) contact, and the sum of the 2 (dim - 1) pyramid
+    forces for a pyramidal cone (mju_decodePyramid, summed in the same order); per
+    foot the contacts are added in contact order, as there. Same values, without a
+    Python object and a MuJoCo call per contact.
+    """
+
+    def __init__(self, model, idx):
+        self.foot_of = {int(g): k for k, g in enumerate(idx.foot_geom)}
+        self.F = len(idx.foot_geom)
+        self.pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+
+    def __call__(self, data) -> list[float]:
+        out = [0.0] * self.F
+        ncon = data.ncon
+        if not ncon:
+            return out
+        con = data.contact
+        geom, adr = con.geom.tolist(), con.efc_address.tolist()
+        dim = con.dim.tolist() if self.pyramidal else None
+        ef = data.efc_force
+        get = self.foot_of.get
+        for i in range(ncon):
+            g1, g2 = geom[i]
+            k = get(g1, get(g2))
+            a = adr[i]
+            if k is None or a < 0:
+                continue
+            if dim is None or dim[i] == 1:
+                f = float(ef[a])
+            else:
+                f = 0.0
+                for e in ef[a:a + 2 * (dim[i] - 1)].tolist():
+                    f += e
+            out[k] += f
+        return out
+
+
+def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_steps: int,
+              opts: SimOptions, t0: float = 0.0):
+    dt = float(model.opt.timestep)
+    q, p, F = robot.n_cables, robot.n_bases, len(idx.foot_geom)
+    rows = row_names(robot, controller.mode)
+    m_rows = len(rows)
+    L = {k: np.zeros((n_steps,) + s) for k, s in (
+        ("time", ()), ("pose", (3,)), ("pose_ref", (3,)), ("twist", (3,)), ("twist_ref", (3,)),
+        ("rho", (p,)), ("rho_dot", (p,)), ("rho_ref", (p,)), ("tilt", (p,)), ("tau", (q,)), ("length", (q,)),
+        ("foot_force", (F,)), ("foot_clearance", (F,)), ("w_ff", (3,)), ("w_cmd", (3,)), ("w_dist", (3,)),
+        ("residual", ()), ("qpos", (model.nq,)))}
+    L["point"] = np.full(n_steps, -1, np.int32)
+    L["status"] = np.zeros(n_steps, np.int8)
+    L["active"] = np.zeros((n_steps, m_rows), bool)
+    row_pos = {n: i for i, n in enumerate(rows)}
+    # The measured state is read from the per-step copies of qpos (logged) and qvel (scratch):
+    # pose, twist, rho, rho_dot and tilt are views of those rows, and their log columns are
+    # filled from them after the loop (the same values, without per-step copies).
+    Lqpos = L["qpos"]
+    Lqvel = np.zeros((n_steps, model.nv))
+    pq, pv = _index(idx.platform_qpos), _index(idx.platform_dof)
+    bx, bv, bt = _index(idx.base_qpos[:, 0]), _index(idx.base_dof[:, 0]), _index(idx.base_qpos[:, 2])
+    ten, act = _index(idx.tendon), _index(idx.tension_actuator)
+    drives = [(j, int(a)) for j, a in enumerate(idx.drive_actuator) if a >= 0]
+    gains = {a: (float(model.actuator_gainprm[a, 0]), float(-model.actuator_biasprm[a, 2])) for _, a in drives}
+    drives = [(j, a) + gains[a] for j, a in drives]
+    body = idx.platform_body
+    foot_forces = _FootForces(model, idx)
+    if idx.floor_geom < 0:
+        raise ValueError("the model has no floor geom; build it with scene=True")
+    feet = [(int(g), idx.floor_geom) for g in idx.foot_geom]
+    geom_distance = mujoco.mj_geomDistance
+    warnings = data.warning.number                     # a live view of the warning counters
+    max_speed2, stop_tilt = opts.max_speed ** 2, opts.stop_tilt_rad
+    Lpoint, Lstatus, Lactive, Lres = L["point"], L["status"], L["active"], L["residual"]
+    Lpref, Ltref, Lrref, Lwff, Lwcmd, Lwdist = (L[k] for k in ("pose_ref", "twist_ref", "rho_ref", "w_ff",
+                                                                "w_cmd", "w_dist"))
+    Ltau, Llen, Lff, Lfc = L["tau"], L["length"], L["foot_force"], L["foot_clearance"]
+    tension_of = frames.tension_from_actuator_force
+    perf = _time.perf_counter
+    m_cur = None
+    stop = None
+    t_ctrl = 0.0
+    wall0 = perf()
+    n = 0
+    for n in range(n_steps):
+        t = t0 + n * dt
+        qpos, qvel = data.qpos, data.qvel
+        # Finite and not diverging: the sums of squares are finite and small in the normal case;
+        # otherwise the exact tests decide (an overflow alone is not a non-finite state).
+        s2 = float(qvel.dot(qvel))
+        if not math.isfinite(float(qpos.dot(qpos)) + s2):
+            if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+                stop = Stop("instability", t, n, "non-finite state (NaN or inf in qpos/qvel)")
+                break
+        if s2 > max_speed2 * 0.999:                   # a necessary condition of vmax > max_speed
+            vmax = float(np.abs(qvel).max())
+            if vmax > opts.max_speed:
+                stop = Stop("instability", t, n, f"diverging state: |qvel| = {vmax:.3g} > {opts.max_speed}")
+                break
+        row, vrow = Lqpos[n], Lqvel[n]
+        row[:] = qpos                                  # MuJoCo state at t, for replays (render)
+        vrow[:] = qvel
+        pose, twist, rho, tilt = row[pq], vrow[pv], row[bx], row[bt]
+        if max(abs(x) for x in tilt.tolist()) > stop_tilt:
+            stop = Stop("fallen", t, n, f"base tilt {tilt.tolist()} rad beyond {opts.stop_tilt_rad} rad")
+            break
+        c0 = perf()
+        p_ref, v_ref, w_ff, m, inertia, k, rho_ref, rho_dot_ref, f_ext = source.at(t)
+        if m != m_cur:
+            _set_platform_mass(model, data, idx, m, inertia)
+            m_cur = m
+        w_cmd = controller.wrench(pose, twist, p_ref, v_ref, w_ff, m, inertia)
+        if not math.isfinite(float(w_cmd.dot(w_cmd))) and not np.isfinite(w_cmd).all():
+            stop = Stop("instability", t, n, f"non-finite commanded wrench {w_cmd.tolist()} (reference or program)")
+            break
+        try:
+            sol = controller.tensions(rho, pose, w_cmd)
+        except ValueError as exc:                      # bad shapes only; reported, never raised
+            stop = Stop("instability", t, n, f"tension distribution failed: {exc}")
+            break
+        data.ctrl[act] = frames.tension_to_ctrl(sol.tau)
+        for j, a, kp, kv in drives:
+            data.ctrl[a] = drive_command(rho_ref[j], rho_dot_ref[j], kp, kv)
+        t_ctrl += perf() - c0
+        if f_ext is not None:
+            fm, tm = frames.wrench_to_mj(f_ext)
+            data.xfrc_applied[body, :3] = fm
+            data.xfrc_applied[body, 3:] = tm
+        mujoco.mj_step(model, data)
+        # Record: the state at t (above) and what the step applied at t.
+        Lpoint[n] = k
+        Lpref[n], Ltref[n], Lrref[n] = p_ref, v_ref, rho_ref
+        Ltau[n] = tension_of(data.actuator_force[act])
+        Llen[n] = data.ten_length[ten]
+        Lff[n] = foot_forces(data)
+        Lfc[n] = [geom_distance(model, data, g, fl, 1.0, None) for g, fl in feet]
+        Lwff[n], Lwcmd[n], Lwdist[n], Lres[n] = w_ff, w_cmd, sol.wrench, sol.residual
+        Lstatus[n] = sol.status
+        for name in sol.active:
+            Lactive[n, row_pos[name]] = True
+        if np.count_nonzero(warnings):
+            names = [mujoco.mjtWarning(i).name for i, c in enumerate(data.warning.number) if c > 0]
+            stop = Stop("instability", t + dt, n + 1, "MuJoCo warning: " + ", ".join(names))
+            n += 1
+            break
+    else:
+        n = n_steps
+    if stop is None:
+        stop = Stop("completed", t0 + n * dt, n)
+    wall = perf() - wall0
+    L["time"][:n] = t0 + np.arange(n) * dt
+    L["pose"][:n], L["rho"][:n], L["tilt"][:n] = Lqpos[:n, pq], Lqpos[:n, bx], Lqpos[:n, bt]
+    L["twist"][:n], L["rho_dot"][:n] = Lqvel[:n, pv], Lqvel[:n, bv]
+    for key in L:
+        L[key] = L[key][:n]
+    return L, stop, {"loop_s": wall, "controller_s": t_ctrl, "steps": n}
+
+
+def _postprocess(robot: Robot, L: dict, stride: int) -> float:
+    """Margins (every stride steps) and analytic tipping moments, in place; returns the time taken (s)."""
+    t0 = _time.perf_counter()
+    N = len(L["time"])
+    sel = np.arange(0, N, max(int(stride), 1))
+    ok = np.isfinite(L["pose"][sel]).all(-1) & np.isfinite(L["rho"][sel]).all(-1)
+    sel = sel[ok]
+    L["margin_step"] = sel.astype(np.int32)
+    if sel.size:
+        rho, pose = L["rho"][sel], L["pose"][sel]
+        L["mu"] = capacity_margin(robot, rho, pose, L["w_ff"][sel], tipping=True).mu
+        L["mu_cables"] = capacity_margin(robot, rho, pose, L["w_ff"][sel], tipping=False).mu
+        L["nu"] = twist_margin(robot, rho, pose, L["twist"][sel])
+    else:
+        L["mu"] = L["mu_cables"] = L["nu"] = np.zeros(0)
+    if N:
+        ml, mr = tipping_moments(robot, L["rho"], L["pose"], L["tau"])
+        L["m_tip_left"], L["m_tip_right"] = ml, mr
+    else:
+        L["m_tip_left"] = L["m_tip_right"] = np.zeros((0, robot.n_bases))
+    return _time.perf_counter() - t0
+
+
+def _names(robot: Robot, idx, mode: Mode) -> dict:
+    a = robot.arrays
+    return {"cables": [c.name for c in robot.cables], "bases": [b.name for b in robot.bases],
+            "rows": list(row_names(robot, mode)),
+            "feet": [f"{robot.bases[int(j)].name}_foot{k}" for k, j in
+                     zip(_foot_k(idx), idx.foot_base.tolist())],
+            "foot_base": idx.foot_base.tolist(), "foot_left": idx.foot_left.tolist(),
+            "foot_right": idx.foot_right.tolist(), "tau_min": a.tau_min.tolist(), "tau_max": a.tau_max.tolist()}
+
+
+def _foot_k(idx) -> list[int]:
+    out, seen = [], {}
+    for j in idx.foot_base.tolist():
+        out.append(seen.get(j, 0))
+        seen[j] = seen.get(j, 0) + 1
+    return out
+
+
+def _options_dict(opts: SimOptions) -> dict:
+    d = asdict(opts)
+    d["controller"]["mode"] = Mode(opts.controller.mode).value
+    d["controller"]["kp"] = opts.controller.gains.kp.tolist()
+    d["controller"]["kd"] = opts.controller.gains.kd.tolist()
+    d["stop_tilt_rad"] = opts.stop_tilt_rad
+    return json.loads(json.dumps(d, default=lambda x: list(x) if isinstance(x, tuple) else str(x)))
+
+
+def _run(robot, model, source, n_steps, opts, inputs: dict, kind: str, out, extra_setup=None,
+         t0: float = 0.0) -> SimResult:
+    data = mjcf.make_data(model)
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    idx = mjcf.model_index(model, robot)
+    if extra_setup is not None:
+        extra_setup(model, data, idx)
+    controller = Controller(robot, opts.controller)
+    L, stop, timings = _simulate(robot, model, data, idx, controller, source, n_steps, opts, t0)
+    timings["postprocess_s"] = _postprocess(robot, L, opts.margin_stride)
+    names = _names(robot, idx, controller.mode)
+    dt = float(model.opt.timestep)
+    events = detect_events(L, names, dt, opts.thresholds)
+    if stop.reason == "instability":
+        k = int(L["point"][-1]) if len(L["point"]) else -1
+        events.append(instability_event(stop.time, stop.step, k, stop.detail))
+    header = {
+        "schema": LOG_SCHEMA, "schema_version": LOG_VERSION, "kind": kind, "dt": dt, "t0": t0,
+        "n_steps": int(len(L["time"])),
+        "units": UNITS, "names": names,
+        "inputs": {**inputs, "robot_name": robot.name, "model_sha256": _model_sha(model),
+                   "mujoco_version": mujoco.__version__},
+        "options": _options_dict(opts),
+        "events": [e.to_dict() for e in events], "stop": asdict(stop),
+    }
+    path = write_log(out, header, L) if out is not None else None
+    return SimResult(log=L, header=header, events=events, stop=stop, path=path, timings=timings)
+
+
+def run_plan(robot: Robot, plan_path, out=None, options: SimOptions = SimOptions(),
+             duration: float | None = None) -> SimResult:
+    """Simulate a plan file (module doc) until ``duration`` s of plan time (default: its end + settle_s).
+
+    The run starts at plan time ``-base_smooth_s / 2`` (a lead-in at rest: log times start there).
+
+    Raises PlanError before anything is built or written when the plan is refused.
+    """
+    plan = load_checked_plan(plan_path, robot)
+    model = mjcf.build_model(robot, plan.rho[0], plan.pose[0], options=options.physics)
+    dt = float(model.opt.timestep)
+    # Lead-in: start half a smoothing width before the plan, at rest, so that the smoothed
+    # base reference starts from zero speed too (a plan may start with the base moving).
+    t0 = -round(0.5 * options.base_smooth_s / dt) * dt
+    T = float(plan.time[-1]) + options.settle_s if duration is None else float(duration)
+    n_steps = int(round((T - t0) / dt))
+    source = PlanReference(robot, plan, options.base_smooth_s)
+    inputs = {"plan_path": plan.path, "plan_sha256": plan.sha256, "robot_fingerprint": robot_fingerprint(robot),
+              "plan_label": plan.data.get("label", ""), "plan_times": plan.data.get("times", {})}
+    return _run(robot, model, source, n_steps, options, inputs, "plan", out, t0=t0)
+
+
+def run_scenario(robot: Robot, rho, pose, wrench: Callable[[float], np.ndarray], mode: Mode = Mode.TIPPING,
+                 duration: float = 1.0, out=None, options: SimOptions = SimOptions(),
+                 tau_ref=None) -> SimResult:
+    """Static hold / wrench ramp (module doc) at rho (p,) m, pose (3,) for ``duration`` s.
+
+    wrench : callable t (s) -> required wrench (3,) N, N, N m (e.g. WrenchRamp).
+    mode : tension mode; tau_ref : optional (q,) N tension reference of the distribution.
+    """
+    rho = np.asarray(rho, float)
+    pose = np.asarray(pose, float)
+    w0 = np.asarray(wrench(0.0), float)
+    if w0.shape != (3,) or not np.all(np.isfinite(w0)):
+        raise ValueError(f"wrench(t) must return a finite (3,) wrench (N, N, N m); got {w0!r}")
+    cfg = replace(options.controller, mode=Mode(mode),
+                  tau_ref=None if tau_ref is None else tuple(float(x) for x in tau_ref))
+    opts = replace(options, controller=cfg)
+    model = mjcf.build_model(robot, rho, pose, options=opts.physics)
+    n_steps = int(round(float(duration) / float(model.opt.timestep)))
+    source = _ScenarioSource(robot, rho, pose, wrench)
+
+    def brakes(model, data, idx):
+        for j in range(robot.n_bases):
+            mjcf.set_brake(model, data, idx, j, True, float(rho[j]))
+
+    desc = asdict(wrench) if hasattr(wrench, "__dataclass_fields__") else {"callable": getattr(wrench, "__name__", "?")}
+    inputs = {"robot_fingerprint": robot_fingerprint(robot), "rho": rho.tolist(), "pose": pose.tolist(),
+              "wrench": json.loads(json.dumps(desc, default=str)), "mode": Mode(mode).value}
+    return _run(robot, model, source, n_steps, opts, inputs, "scenario", out, brakes)

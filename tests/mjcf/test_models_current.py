@@ -1,0 +1,43 @@
+"""The committed models/ are current: regenerating gives the same files, and they
+compile to exactly the model the generator builds in memory.
+
+If this fails after a change to the generator or a robot file, run
+``make models`` and commit models/.
+"""
+
+import mujoco
+import pytest
+
+from mcdpr_sim import mjcf
+
+FIX = f"models/ is out of date: run `{mjcf.REGENERATE}` and commit models/"
+
+
+@pytest.mark.parametrize("name", mjcf.MODEL_ROBOTS)
+def test_committed_files_equal_regenerated(name):
+    robot, source = mjcf.committed_robot(name)
+    folder = mjcf.MODELS_DIR / name
+    for fname, text in mjcf.model_files(robot, source).items():
+        path = folder / fname
+        assert path.is_file(), f"{path} missing; {FIX}"
+        assert path.read_text() == text, f"{path} differs; {FIX}"
+
+
+@pytest.mark.parametrize("name", mjcf.MODEL_ROBOTS)
+def test_scene_compiles_to_the_in_memory_model(name):
+    robot, _ = mjcf.committed_robot(name)
+    from_file = mujoco.MjModel.from_xml_path(str(mjcf.MODELS_DIR / name / "scene.xml"))
+    assert mjcf.model_differences(from_file, mjcf.build_model(robot)) == []
+    # The robot file alone (menagerie layout): the robot without floor, light or overview camera.
+    alone = mujoco.MjModel.from_xml_path(str(mjcf.MODELS_DIR / name / f"{name}.xml"))
+    assert (alone.nbody, alone.ntendon, alone.nu) == (from_file.nbody, from_file.ntendon, from_file.nu)
+    assert mujoco.mj_name2id(alone, mujoco.mjtObj.mjOBJ_GEOM, mjcf.FLOOR_GEOM) == -1
+
+
+def test_regenerate_command_writes_every_model(tmp_path):
+    from mcdpr_sim.cli import main
+
+    assert main(["models", "--out", str(tmp_path)]) == 0
+    for name in mjcf.MODEL_ROBOTS:
+        for fname in (f"{name}.xml", "scene.xml", "README.md"):
+            assert (tmp_path / name / fname).read_text() == (mjcf.MODELS_DIR / name / fname).read_text()

@@ -1,0 +1,230 @@
+"""Off-screen rendering: structure of the videos (not golden pixels) and backend errors.
+
+Each backend renders a 1 s synthetic log (the platform moves along a line, one
+cable's tension ramps, one event at 0.5 s). A backend whose library is missing is
+skipped with the fix, unless CI=true (then it must run). The error path hides the
+GL libraries from a child Python (a sitecustomize that makes ctypes fail to load
+them) and checks the message names the apt packages.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mcdpr_sim import mjcf
+from mcdpr_sim.render import offscreen as render
+from mcdpr_sim.robot import default_robot
+
+ROOT = Path(__file__).resolve().parents[2]
+FPS = 30
+EVENT_T, EVENT_HOLD = 0.5, 0.2
+# Thresholds on 8-bit pixel values, with H.264 (quality 7) coding noise of a few levels.
+NOT_BLACK_MEAN = 8.0        # the scene has a lit floor and bases: mean well above this
+RED_BANNER = 80.0           # banner: red - green in the bottom strip, about 200 when drawn
+NO_BANNER = 30.0            # the floor's blue-grey there: red - green < 0
+
+
+def _in_ci() -> bool:
+    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
+
+
+def _require(backend: str):
+    missing = render.missing_libraries(backend)
+    if missing and not _in_ci():
+        pytest.skip(f"{backend}: {', '.join(missing)} not found; {render.install_hint(backend)} "
+                    "(this test always runs when CI=true)")
+
+
+@pytest.fixture(scope="module")
+def scene():
+    robot = default_robot()
+    model = mjcf.build_model(robot)
+    data = mjcf.make_data(model)
+    idx = mjcf.model_index(model, robot)
+    t = np.linspace(0.0, 1.0, 201)
+    qpos = np.tile(data.qpos, (len(t), 1))
+    x0, y0 = qpos[0, idx.platform_qpos[0]], qpos[0, idx.platform_qpos[1]]
+    path = np.stack([x0 + 0.3 * t, y0 - 0.3 * t], -1)
+    qpos[:, idx.platform_qpos[0]], qpos[:, idx.platform_qpos[1]] = path[:, 0], path[:, 1]
+    tau = np.tile([12.0, 20.0, 30.0, 40.0], (len(t), 1))
+    tau[:, 0] = np.linspace(0.0, 45.0, len(t))
+    log = render.RenderLog(t, qpos, tau, mu=1.0 - t, nu=0.5 * t,
+                           events=[(EVENT_T, "tipping", "mb2 lifts")], planned_path=path)
+    return robot, model, log
+
+
+def _read_video(path: Path):
+    import imageio_ffmpeg
+    gen = imageio_ffmpeg.read_frames(str(path))
+    meta = next(gen)
+    w, h = meta["size"]
+    frames = np.stack([np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in gen])
+    return meta, frames
+
+
+def _check_video(scene, backend: str, out: Path):
+    robot, model, log = scene
+    res = render.render_video(robot, model, log, out, backend=backend, fps=FPS, event_hold=EVENT_HOLD)
+    assert res.backend == backend and out.is_file()
+    meta, f = _read_video(out)
+    times = log.frame_times(FPS)
+    assert len(times) == 31 == res.n_frames
+    assert f.shape == (len(times), 480, 640, 3)
+    assert meta["codec"].startswith("h264") and "yuv420p" in meta["pix_fmt"]
+    assert f.mean() > NOT_BLACK_MEAN and f.std() > NOT_BLACK_MEAN
+    # frames change: the platform moves, the overlay's time changes
+    step = np.abs(np.diff(f.astype(float), axis=0)).mean(axis=(1, 2, 3))
+    assert np.all(step > 0.0)
+    assert np.abs(f[-1].astype(float) - f[0]).mean() > 0.5        # the platform moved 0.42 m
+    # event frames carry the red banner, the others do not
+    active = np.array([bool(log.active_events(t, EVENT_HOLD)) for t in times])
+    assert active.sum() == 6 and active[15] and not active[14]
+    strip = f[:, -int(render.BANNER_FRACTION * 480) + 4:, :, :].astype(float)
+    red = strip[..., 0].mean(axis=(1, 2)) - strip[..., 1].mean(axis=(1, 2))
+    assert np.all(red[active] > RED_BANNER), red
+    assert np.all(red[~active] < NO_BANNER), red
+    # the event frame differs from its neighbour far more than neighbours differ otherwise
+    assert np.abs(f[15].astype(float) - f[14]).mean() > 5 * step[~active[1:] & ~active[:-1]].max()
+    return res
+
+
+def test_video_egl(scene, tmp_path):
+    _require("egl")
+    res = _check_video(scene, "egl", tmp_path / "egl.mp4")
+    robot, model, log = scene
+    still = render.render_still(robot, model, log, tmp_path / "egl.png", backend="egl", time=EVENT_T)
+    import imageio.v2 as iio
+    img = iio.imread(still.path)
+    assert img.shape == (480, 640, 3) and img.mean() > NOT_BLACK_MEAN
+    assert res.in_subprocess == (render.process_backend() not in (None, "egl"))
+
+
+def test_video_osmesa(scene, tmp_path):
+    _require("osmesa")
+    _check_video(scene, "osmesa", tmp_path / "osmesa.mp4")
+
+
+@pytest.mark.parametrize("backend", render.BACKENDS)
+def test_process_backend_names_the_bound_platform(backend):
+    """A fresh process bound to ``backend`` reports it, and renders there without a child.
+
+    PyOpenGL 4.0 uses one ``LinuxPlatform`` class for egl, glx and wayland, so a check on the
+    platform's class name said 'linux' and sent every egl render to a child process.
+    """
+    _require(backend)
+    code = textwrap.dedent("""
+        import sys, numpy as np
+        from mcdpr_sim import mjcf
+        from mcdpr_sim.render import offscreen as render
+        from mcdpr_sim.robot import default_robot
+        assert render.process_backend() is None
+        r = default_robot(); m = mjcf.build_model(r); d = mjcf.make_data(m)
+        log = render.RenderLog([0.0, 1.0], np.tile(d.qpos, (2, 1)), np.full((2, 4), 10.0), [0, 0], [0, 0])
+        res = render.render_still(r, m, log, sys.argv[2], backend=sys.argv[1], width=64, height=48)
+        import OpenGL
+        print(render.process_backend(), res.in_subprocess, OpenGL.__version__)
+    """)
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    env.pop("MUJOCO_GL", None)
+    with tempfile.TemporaryDirectory() as tmp:
+        p = subprocess.run([sys.executable, "-c", code, backend, str(Path(tmp) / "x.png")], env=env,
+                           capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    bound, in_child, version = p.stdout.split()[-3:]
+    assert (bound, in_child) == (backend, "False"), f"PyOpenGL {version}: {p.stdout}"
+
+
+def test_backends_render_the_same_scene(scene):
+    """Both backends draw the same picture (same geometry, software rasterisers differ a little)."""
+    _require("egl")
+    _require("osmesa")
+    robot, model, log = scene
+    a, _ = render.render_frames(robot, model, log, [0.3], backend="egl")
+    b, rb = render.render_frames(robot, model, log, [0.3], backend="osmesa", isolate=True)
+    assert rb.in_subprocess and a.shape == b.shape == (1, 480, 640, 3)
+    assert np.abs(a.astype(float) - b).mean() < 3.0
+
+
+def test_tension_colours():
+    tau_min, tau_max = np.array([5.0, 5.0, 5.0]), np.array([45.0, 45.0, 45.0])
+    c = render.tension_rgba(np.array([0.0, 5.0, 45.0]), tau_min, tau_max)
+    assert np.allclose(c[0], render.SLACK_RGBA)                   # slack: grey
+    assert not np.allclose(c[1], c[2]) and c.shape == (3, 4)       # tau_min vs tau_max differ
+
+
+def test_log_and_option_errors(scene):
+    robot, model, log = scene
+    with pytest.raises(ValueError, match="strictly increasing"):
+        render.RenderLog([0.0, 0.0], log.qpos[:2], log.tensions[:2], [0, 0], [0, 0])
+    with pytest.raises(ValueError, match="qpos"):
+        render.RenderLog(log.time, log.qpos[:3], log.tensions, log.mu, log.nu)
+    with pytest.raises(ValueError, match="not an off-screen GL backend"):
+        render.render_video(robot, model, log, "x.mp4", backend="vulkan")
+    with pytest.raises(ValueError, match="camera 'nope'"):
+        render.render_video(robot, model, log, "x.mp4", camera="nope")
+    with pytest.raises(ValueError, match="even sizes"):
+        render.render_video(robot, model, log, "x.mp4", width=641)
+
+
+_HIDE = textwrap.dedent("""
+    import ctypes, os
+    _hide = [s for s in os.environ.get("HIDE_GL_LIBS", "").split(",") if s]
+    _orig = ctypes.CDLL.__init__
+    def _init(self, name, *a, **k):
+        if name and any(h.lower() in os.path.basename(str(name)).lower() for h in _hide):
+            raise OSError(f"{name}: cannot open shared object file: No such file or directory")
+        _orig(self, name, *a, **k)
+    ctypes.CDLL.__init__ = _init
+""")
+
+_SCRIPT = textwrap.dedent("""
+    import sys, numpy as np
+    from mcdpr_sim import mjcf
+    from mcdpr_sim.render import offscreen as render
+    from mcdpr_sim.robot import default_robot
+    r = default_robot(); m = mjcf.build_model(r); d = mjcf.make_data(m)
+    log = render.RenderLog([0.0, 1.0], np.tile(d.qpos, (2, 1)), np.full((2, 4), 10.0), [0, 0], [0, 0])
+    backend = None if sys.argv[1] == "auto" else sys.argv[1]
+    try:
+        render.render_still(r, m, log, sys.argv[2], backend=backend)
+    except render.RenderBackendError as e:
+        print(e); sys.exit(3)
+    print("OK")
+""")
+
+
+def _run_hidden(tmp_path, hide: str, backend: str):
+    (tmp_path / "sitecustomize.py").write_text(_HIDE)
+    env = dict(os.environ, HIDE_GL_LIBS=hide, PYTHONPATH=f"{tmp_path}{os.pathsep}{ROOT}")
+    env.pop("MUJOCO_GL", None)
+    return subprocess.run([sys.executable, "-c", _SCRIPT, backend, str(tmp_path / "x.png")],
+                          env=env, capture_output=True, text=True, timeout=120)
+
+
+def test_missing_osmesa_names_the_package(tmp_path):
+    p = _run_hidden(tmp_path, "libOSMesa", "osmesa")
+    assert p.returncode == 3, p.stdout + p.stderr
+    assert "libOSMesa.so.8 not found" in p.stdout and "apt-get install -y libosmesa6" in p.stdout
+
+
+def test_missing_both_names_both_packages(tmp_path):
+    p = _run_hidden(tmp_path, "libEGL,libOSMesa", "auto")
+    assert p.returncode == 3, p.stdout + p.stderr
+    assert "apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri" in p.stdout
+    assert "apt-get install -y libosmesa6" in p.stdout
+    assert "Traceback" not in p.stdout
+
+
+def test_auto_falls_back_to_osmesa(tmp_path):
+    _require("osmesa")
+    p = _run_hidden(tmp_path, "libEGL", "auto")
+    assert p.returncode == 0 and "OK" in p.stdout, p.stdout + p.stderr
+    assert (tmp_path / "x.png").is_file()

@@ -1,0 +1,87 @@
+"""Robot description: the default file loads; malformed files name the field and the fix."""
+
+import copy
+
+import numpy as np
+import pytest
+from support import default_dict
+
+from mcdpr_sim.robot import RobotFileError, default_robot, load_robot, robot_from_dict
+
+
+def test_default_robot_matches_design():
+    r = default_robot()
+    assert [c.name for c in r.cables] == ["c11", "c21", "c12", "c22"]
+    assert r.active_base == 1 and r.bases[0].role == "passive"
+    a = r.arrays
+    np.testing.assert_allclose(a.exit_local, [[0.35, 2.0], [0.35, 0.75], [-0.35, 2.0], [-0.35, 0.75]])
+    np.testing.assert_allclose(a.attach_local, [[-0.15, -0.1], [-0.15, 0.1], [0.15, -0.1], [0.15, 0.1]])
+    np.testing.assert_allclose(a.base_mass, [150.0, 150.0])
+    np.testing.assert_allclose(a.tau_max, 45.0)
+    assert (r.bases[1].rho_min, r.bases[1].rho_max, r.bases[1].rho_dot_max) == (1.1, 4.0, 0.2)
+
+
+def _mutate(fn):
+    d = copy.deepcopy(default_dict())
+    fn(d)
+    return d
+
+
+BAD = {
+    "negative mass": (lambda d: d["bases"][0].update(mass=-5.0), "bases[0].mass"),
+    "tau_min > tau_max": (lambda d: d["cables"][2].update(tau_min=50.0), "cables[2].tau_min"),
+    "missing cable table": (lambda d: d.pop("cables"), "cables"),
+    "base without cable": (lambda d: d.update(cables=d["cables"][:2]), "carries no cable"),
+    "unknown base": (lambda d: d["cables"][1].update(base="mb9"), "cables[1].base"),
+    "unknown exit": (lambda d: d["cables"][0].update(exit="top"), "cables[0].exit"),
+    "unknown attachment": (lambda d: d["cables"][3].update(attachment="nose"), "cables[3].attachment"),
+    "missing mass": (lambda d: d["bases"][1].pop("mass"), "bases[1].mass"),
+    "string number": (lambda d: d["platform"].update(mass="1 kg"), "platform.mass"),
+    "contact above ground": (lambda d: d["bases"][0].update(contacts=[[-0.35, 0.1], [0.35, 0.0]]), "contacts[0]"),
+    "cog outside support": (lambda d: d["bases"][0].update(cog=[0.5, 0.35]), "bases[0].cog"),
+    "rho outside bounds": (lambda d: d["bases"][1].update(rho=5.0), "bases[1].rho"),
+    "inverted rho bounds": (lambda d: d["bases"][1].update(rho_min=4.5), "bases[1].rho_min"),
+    "unknown role": (lambda d: d["bases"][1].update(role="driven"), "bases[1].role"),
+    "two active bases": (lambda d: d["bases"][0].update(role="active", rho_min=-1.0, rho_max=0.0,
+                                                         rho_dot_max=0.1), "more than one active"),
+    "overlapping bases": (lambda d: d["bases"][1].update(rho=0.5, rho_min=0.5), "overlap"),
+    "duplicate cable": (lambda d: d["cables"][1].update(name="c11"), "cables[1].name"),
+    "zero tau_max": (lambda d: d["cables"][0].update(tau_max=0.0), "cables[0].tau_max"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_robot_names_field(case):
+    fn, field = BAD[case]
+    with pytest.raises(RobotFileError) as exc:
+        robot_from_dict(_mutate(fn))
+    msg = str(exc.value)
+    assert field in msg, msg
+    assert ";" in msg  # problem; fix
+
+
+def test_bad_file_paths(tmp_path):
+    with pytest.raises(RobotFileError, match="no such robot file"):
+        load_robot(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = \n")
+    with pytest.raises(RobotFileError, match="not valid TOML"):
+        load_robot(bad)
+
+
+def test_arrays_are_read_only():
+    a = default_robot().arrays
+    with pytest.raises(ValueError):
+        a.tau_max[0] = 1.0
+
+
+def test_resolve_robot_by_name_from_any_directory(monkeypatch):
+    """A shipped name resolves wherever the user stands, even in models/ (which has a folder
+    of that name); an unknown name lists the shipped robots."""
+    from mcdpr_sim.robot import MODELS_DIR, RobotFileError, resolve_robot, shipped_robot_names
+
+    monkeypatch.chdir(MODELS_DIR)
+    assert resolve_robot("planar_fastkit").name == "planar_fastkit"
+    with pytest.raises(RobotFileError, match="unknown robot 'nope'; give a .toml path or one of: asymmetric"):
+        resolve_robot("nope")
+    assert {"planar_fastkit", "light_bases", "tension_floor", "asymmetric"} <= set(shipped_robot_names())
