@@ -14,14 +14,13 @@ Errors in the inputs print one line with the fix and exit with status 2.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from mcdpr_sim import __version__, jsonio
 from mcdpr_sim.render.gl import check_requested_backend
-from mcdpr_sim import __version__
 from mcdpr_sim.robot import resolve_robot
 from mcdpr_sim.robot.errors import InputError
 
@@ -57,7 +56,7 @@ def cmd_margin(a) -> int:
     out = {"robot": robot.name, "rho_m": rho.tolist(), "pose": pose.tolist(), "wrench_N": w.tolist(),
            "twist": t.tolist(), "mu": float(m.mu), "aws_status": Status(int(m.status)).name,
            "nu": float(twist_margin(robot, rho, pose, t))}
-    print(json.dumps(out, indent=2))
+    print(jsonio.dumps(out, indent=2))
     return 0
 
 
@@ -79,15 +78,14 @@ def cmd_simulate(a) -> int:
     out = Path(a.out)
     res = run_plan(robot, a.plan, out=out)
     err, mu, t = res.tracking_error(), res.log["mu"], res.log["time"]
-    finite = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731  (JSON has no inf)
     summary = {"log": str(res.path), "stop": res.stop.reason, "steps": int(len(t)),
-               "tracking_error_max_m": finite(err.max()) if err.size else None,
-               "mu_min_measured": finite(mu.min()) if mu.size else None,
+               "tracking_error_max_m": err.max() if err.size else None,
+               "mu_min_measured": mu.min() if mu.size else None,
                "events": [e.to_dict() for e in res.events],
-               "real_time_factor": finite((t[-1] - t[0]) / res.timings["loop_s"]) if len(t) > 1 else None}
+               "real_time_factor": (t[-1] - t[0]) / res.timings["loop_s"] if len(t) > 1 else None}
     if a.video:
         summary["video"] = str(render_run(robot, res.log, res.events, a.video, backend=a.gl).path)
-    print(json.dumps(summary, indent=2))
+    print(jsonio.dumps(summary, indent=2))
     return 1 if any(e.cause == Cause.INSTABILITY for e in res.events) else 0
 
 
@@ -113,7 +111,7 @@ def cmd_render(a) -> int:
     events = [Event.from_dict(e) for e in header["events"]]
     out = Path(a.out) if a.out else Path(a.log).with_suffix(".mp4")
     res = render_run(robot, log, events, out, still=out.with_suffix(".png"), backend=a.gl, progress=True)
-    print(json.dumps({"video": str(res.path), "still": str(out.with_suffix(".png")), "backend": res.backend,
+    print(jsonio.dumps({"video": str(res.path), "still": str(out.with_suffix(".png")), "backend": res.backend,
                       "frames": res.n_frames}, indent=2))
     return 0
 
@@ -122,7 +120,7 @@ def cmd_validate(a) -> int:
     from mcdpr_sim.validation import run_campaign
 
     summary = run_campaign(Path(a.out), quick=a.quick, workers=a.workers, progress=True)
-    print(json.dumps(summary, indent=2, default=str))
+    print(jsonio.dumps(summary, indent=2))
     return 0
 
 

@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from mcdpr_sim import jsonio
+
 
 def _plan_path_xy(plan_file: Path) -> np.ndarray:
     data = json.loads(plan_file.read_text())
@@ -87,7 +89,7 @@ def run_paper(out: Path, quick: bool = False, render: bool = True, validate: boo
         summary["validation"] = run_campaign(out / "validation", quick=True, progress=True)
         stages["validate"] = time.perf_counter() - t0
 
-    (out / "paper_summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    jsonio.write_atomic(out / "paper_summary.json", jsonio.dumps(summary, indent=2))
     print(f"planner: t1_min = {plan['t1_min_s']} s, t2_min = {plan['t2_min_s']} s")
     for label, r in runs.items():
         print(f"{label}: max tracking error {r['tracking_error_max_m'] * 1e3:.2f} mm, "

@@ -44,6 +44,9 @@ SCHEMA_VERSION = 1
 #: scheme: grid schemes meet it exactly up to rounding. The simulator accepts plans with a
 #: looser 1e-6 m/s x dt (``sim.SPEED_TOL``), so every exported plan is accepted.
 SPEED_TOL = 1e-9
+#: Decimals (s) of the segment times, total and f1 written: grid times k * t_step carry float
+#: noise (0.1 * 68 = 6.800000000000001); no time grid is finer than 1 ns.
+TIME_DECIMALS = 9
 
 
 class PlanFileError(InputError):
@@ -87,8 +90,9 @@ def plan_dict(robot: Robot, task: Task, samples: PathSamples, scheme: Scheme, rh
         "robot": {"name": robot.name, "path": robot.source, "file_sha256": _file_sha(robot.source),
                   "fingerprint": robot_fingerprint(robot), "active_base": {"index": j, "name": b.name}},
         "task": task.to_dict(),
-        "times": {"segments": list(scheme.times), "dwell": task.dwell, "total": float(tr.time[-1])},
-        "objectives": {"f1": float(sum(scheme.times)), "f2": float(scheme.f2)},
+        "times": {"segments": [round(float(t), TIME_DECIMALS) for t in scheme.times], "dwell": task.dwell,
+                  "total": round(float(tr.time[-1]), TIME_DECIMALS)},
+        "objectives": {"f1": round(float(sum(scheme.times)), TIME_DECIMALS), "f2": float(scheme.f2)},
         "grid": {"rho_step": rho_step},
         "units": {"time": "s", "pose": "m, m, rad", "velocity": "m/s, m/s, rad/s",
                   "acceleration": "m/s^2, m/s^2, rad/s^2", "wrench": "N, N, N m", "rho": "m",

@@ -9,16 +9,16 @@ the convergence study, ``convergence.txt`` (``planners.convergence.convergence_t
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
 
+from mcdpr_sim import jsonio
 from mcdpr_sim.robot import Robot, load_robot
 
 from . import figures
 from .convergence import convergence_table, exact_steps, grid_convergence, windows_exact
-from .export import plan_dict, write_plan
+from .export import TIME_DECIMALS, plan_dict, write_plan
 from .maps import build_maps
 from .planner import plan_task
 from .task import Task, default_task
@@ -78,7 +78,8 @@ def run_paper_case(out_dir, quick: bool = False, task: Task | None = None, progr
         "robot": robot.name, "task": task.name, "rho_step_m": res.maps.rho_step, "t_step_s": task.t_step,
         "rho_step_exact_windows": windows_exact(robot, task, res.maps.rho_step),
         "configurations": res.maps.n_configurations,
-        "t1_min_s": ts.t1_min, "t2_min_s": ts.t2_min,
+        # Grid times without the float noise of k * t_step (as in the plan files).
+        "t1_min_s": round(ts.t1_min, TIME_DECIMALS), "t2_min_s": round(ts.t2_min, TIME_DECIMALS),
         "feasible_pairs": int(ts.feasible.sum()), "pairs": int(ts.feasible.size),
         "pareto_points": int(fr.order.size),
         "selected": {},
@@ -89,7 +90,8 @@ def run_paper_case(out_dir, quick: bool = False, task: Task | None = None, progr
         sc = res.schemes[s.label]
         b = sc.beta
         summary["selected"][s.label] = {
-            "t1_s": s.t1, "t2_s": s.t2, "f1_s": s.f1, "f2": s.f2, "plan": plan_paths[s.label],
+            "t1_s": round(s.t1, TIME_DECIMALS), "t2_s": round(s.t2, TIME_DECIMALS),
+            "f1_s": round(s.f1, TIME_DECIMALS), "f2": s.f2, "plan": plan_paths[s.label],
             "beta_start_m": float(b[0]), "beta_pick_m": float(b[k1 - 1]) if k1 else float(b[-1]),
             "beta_end_m": float(b[-1]), "beta_max_m": float(b.max()),
             "base_travel_m": float(np.abs(np.diff(b)).sum()),
@@ -100,5 +102,5 @@ def run_paper_case(out_dir, quick: bool = False, task: Task | None = None, progr
         rows = grid_convergence(robot, task, steps, solved=(res.maps, res.time_sets))
         summary["convergence"] = [r.as_dict() for r in rows]
         (out / "convergence.txt").write_text(convergence_table(rows) + "\n")
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    jsonio.write_atomic(out / "summary.json", jsonio.dumps(summary, indent=1))
     return summary

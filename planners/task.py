@@ -43,10 +43,20 @@ import numpy as np
 
 from mcdpr_sim.robot import TASKS_DIR
 from mcdpr_sim.robot.errors import InputError
-from mcdpr_sim.robot.tomlfile import checked_number, load_toml
+from mcdpr_sim.robot.tomlfile import check_keys, checked_number, load_toml
 
 TIME_LAWS = ("quintic",)
 SAMPLINGS = ("time", "path")
+# Keys each table of a task file may hold: the top level, then each named table.
+TASK_KEYS = ("name", "robot", "path", "segments", "time", "rws", "rts", "planner")
+TABLE_KEYS = {
+    "path": ("points", "phi"),
+    "segments": ("name", "mass", "points"),
+    "time": ("law", "sampling", "t_max", "t_step", "dwell"),
+    "rws": ("box",),
+    "rts": ("box",),
+    "planner": ("rho_step",),
+}
 
 
 class TaskFileError(InputError):
@@ -163,10 +173,7 @@ def _vec(v: Any, n: int, name: str, *, minimum: float | None = None) -> tuple[fl
 
 
 def _table(d: dict, key: str) -> dict:
-    t = d.get(key, {})
-    if not isinstance(t, dict):
-        raise _fail(key, "expected a table", f"write a [{key}] table")
-    return t
+    return check_keys(d.get(key, {}), TABLE_KEYS[key], key, TaskFileError)
 
 
 def _rho_step(v: Any) -> float | None:
@@ -180,6 +187,7 @@ def _rho_step(v: Any) -> float | None:
 
 def task_from_dict(data: dict, source: str = "") -> Task:
     """Build and validate a Task from a parsed TOML table (see module docstring)."""
+    check_keys(data, TASK_KEYS, "", TaskFileError)
     name = str(data.get("name", Path(source).stem if source else "task"))
     path = _table(data, "path")
     if "points" not in path:
@@ -215,8 +223,7 @@ def task_from_dict(data: dict, source: str = "") -> Task:
     segments = []
     for i, s in enumerate(segs_raw):
         where = f"segments[{i}]"
-        if not isinstance(s, dict):
-            raise _fail(where, "expected a table", "write [[segments]] tables")
+        check_keys(s, TABLE_KEYS["segments"], where, TaskFileError)
         if "mass" not in s:
             raise _fail(f"{where}.mass", "missing", "give the moving mass in kg (platform plus payload)")
         mass = _num(s["mass"], f"{where}.mass", minimum=0.0, strictly=True)

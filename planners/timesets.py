@@ -37,7 +37,8 @@ class TimeSets:
     """f2 over the (t1, t2) grid.
 
     t1 [n1] s, t2 [n2] s; f2 [n1, n2] (-inf where no scheme exists);
-    feasible [n1, n2] bool; transition [n1] s: the smallest feasible t2 for each t1 (nan if none).
+    feasible [n1, n2] bool; transition [n1] s: the smallest feasible t2 for each t1 (nan if none);
+    t_step s: the grid step, every time is k * t_step with k integer (``k1``, ``k2``).
     """
 
     t1: np.ndarray
@@ -45,6 +46,19 @@ class TimeSets:
     f2: np.ndarray
     feasible: np.ndarray
     transition: np.ndarray
+    t_step: float
+
+    # Times compare on these integers, not as floats: k * t_step carries rounding noise
+    # (0.1 * 53 + 0.1 * 9 != 0.1 * 52 + 0.1 * 10), integers do not.
+    @property
+    def k1(self) -> np.ndarray:
+        """[n1] int: t1 = k1 * t_step."""
+        return grid_index(self.t1, self.t_step)
+
+    @property
+    def k2(self) -> np.ndarray:
+        """[n2] int: t2 = k2 * t_step."""
+        return grid_index(self.t2, self.t_step)
 
     @property
     def any_feasible(self) -> bool:
@@ -61,6 +75,16 @@ class TimeSets:
         """Smallest t2 (s) with a feasible t1 (nan if none): the other end."""
         cols = np.flatnonzero(self.feasible.any(0))
         return float(self.t2[cols[0]]) if cols.size else float("nan")
+
+
+def grid_index(t: np.ndarray, t_step: float) -> np.ndarray:
+    """Integers k (int64) with t = k * t_step; ValueError for a time off the grid (beyond 1e-9 steps)."""
+    t = np.asarray(t, float)
+    k = np.rint(t / t_step).astype(np.int64)
+    off = np.abs(t / t_step - k) > 1e-9
+    if off.any():
+        raise ValueError(f"times {t[off][:5].tolist()} s are not multiples of the grid step t_step = {t_step} s")
+    return k
 
 
 def segment_values_reference(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, forward: bool,
@@ -129,6 +153,7 @@ def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarr
                          f"{maps.samples.n_segments} segments: solve it per time tuple with planners.dp.solve")
     t1 = task.time_grid(0) if t1 is None else np.asarray(t1, float)
     t2 = task.time_grid(1) if t2 is None else np.asarray(t2, float)
+    grid_index(t1, task.t_step), grid_index(t2, task.t_step)   # fail early: the front compares k, not t
     V1 = segment_values(maps, 0, t1, rho_dot_max, forward=True, start=True)
     U2 = segment_values(maps, 1, t2, rho_dot_max, forward=False)
     wd = int(window_cells(rho_dot_max * task.dwell, maps.rho_step))
@@ -137,4 +162,4 @@ def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarr
     f2 = _k.pair_max(V1, U2)                           # max_r V1[i, r] + U2[j, r]
     feasible = np.isfinite(f2)
     transition = np.array([t2[np.argmax(row)] if row.any() else np.nan for row in feasible])
-    return TimeSets(t1=t1, t2=t2, f2=f2, feasible=feasible, transition=transition)
+    return TimeSets(t1=t1, t2=t2, f2=f2, feasible=feasible, transition=transition, t_step=task.t_step)

@@ -85,3 +85,33 @@ def test_render_refuses_a_log_of_another_robot(tmp_path, capsys):
                  WrenchRamp((0.0, 9.81, 0.0), (0.0, 0.0, 0.0), 0.0), duration=0.01, out=log)
     assert main(["render", str(log), "--robot", "light_bases"]) == 2
     assert "simulated with robot 'planar_fastkit'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("pose", ["0.5,2.1,0", "1,1,0"], ids=["zero-length-cable", "inside"])
+def test_margin_prints_strict_json(capsys, pose):
+    """At a degenerate state mu = -inf: the output is still JSON (null, not -Infinity)."""
+    assert main(["margin", "--rho=0,2", f"--pose={pose}"]) == 0
+    text = capsys.readouterr().out
+    assert "Infinity" not in text and "NaN" not in text
+    out = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert out["robot"] == "planar_fastkit"
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["margin", "--rho=0,nan", "--pose=1,1,0"], "--rho"),
+    (["margin", "--rho=0,2", "--pose=1,inf,0"], "--pose"),
+    (["margin", "--rho=0,2", "--pose=1,1,0", "--wrench=0,9.81"], "--wrench"),
+    (["margin", "--robot", "nope", "--rho=0,2", "--pose=1,1,0"], "unknown robot 'nope'"),
+])
+def test_hostile_margin_arguments_are_one_line(capsys, argv, needle):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_version(capsys):
+    from mcdpr_sim import __version__
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"mcdpr {__version__}"

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mcdpr_sim.analytic import inputs
 from mcdpr_sim.analytic.aws import Status
 from mcdpr_sim.analytic.geometry import cable_geometry, wrench_matrix_from
 from mcdpr_sim.analytic.polytope import (
@@ -113,6 +114,7 @@ def ats(robot: Robot, rho: np.ndarray, pose: np.ndarray, *, exact: bool = False)
 
 def twist_margin(robot: Robot, rho: np.ndarray, pose: np.ndarray, rts_vertices: np.ndarray) -> np.ndarray:
     """Exact twist margin nu (...) of RTS vertices (..., V, 3) or one twist (..., 3) (Eq. 33)."""
+    rts_vertices = inputs.points(rts_vertices, "rts_vertices", inputs.TWIST_UNITS)
     fast = ats(robot, rho, pose)
     nu = fast.margin(rts_vertices)
     outside = (fast.status == Status.OK) & (nu <= 1e-9)

@@ -40,7 +40,7 @@ from functools import cached_property, lru_cache
 
 import numpy as np
 
-from mcdpr_sim.analytic import _polytope_kernels, _tension_set_kernels
+from mcdpr_sim.analytic import _polytope_kernels, _tension_set_kernels, inputs
 from mcdpr_sim.analytic.geometry import MIN_CABLE_LENGTH
 from mcdpr_sim.analytic.polytope import (
     HalfSpaces,
@@ -113,7 +113,7 @@ def tension_set(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool =
     """
     a = robot.arrays
     q, p = robot.n_cables, robot.n_bases
-    rho, pose = np.asarray(rho, float), np.asarray(pose, float)
+    rho, pose = inputs.configuration(robot, rho, pose)
     batch = np.broadcast_shapes(rho.shape[:-1], pose.shape[:-1])
     n = int(np.prod(batch))
     flat = lambda x, k: np.ascontiguousarray(np.broadcast_to(x, batch + (k,)).reshape(n, k))  # noqa: E731
@@ -353,6 +353,7 @@ def capacity_margin(robot: Robot, rho: np.ndarray, pose: np.ndarray, rws_vertice
     Inside the AWS the Fourier-Motzkin half-spaces give mu directly; the exact
     facet pass runs only on configurations whose margin is not positive.
     """
+    rws_vertices = inputs.points(rws_vertices, "rws_vertices", inputs.WRENCH_UNITS)
     ts, lift = _lift(robot, rho, pose, tipping)
     batch = lift.status.shape
     rws = as_vertex_sets(rws_vertices, len(batch))

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mcdpr_sim.analytic import inputs
 from mcdpr_sim.analytic.aws import Status, _fm_pairs, aws, kernel_vector, tension_set
 from mcdpr_sim.analytic.statics import tipping_row_name
 from mcdpr_sim.robot import Robot
@@ -53,8 +54,13 @@ def ray_exits(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, d
     passes to an edge where two facets meet. Empty when the AWS is not OK or the ray
     never leaves.
     """
+    w0 = inputs.points(w0, "w0", inputs.WRENCH_UNITS)
+    d = inputs.points(direction, "direction", inputs.WRENCH_UNITS)
+    if w0.shape != (3,) or d.shape != (3,) or np.ndim(rho) != 1 or np.ndim(pose) != 1:
+        raise inputs.AnalyticInputError(f"ray_exits takes one configuration and one ray: w0 (3,), direction (3,), "
+                                        f"rho (p,), pose (3,); got {w0.shape}, {d.shape}, {np.shape(rho)}, "
+                                        f"{np.shape(pose)}")
     A = aws(robot, rho, pose, tipping=tipping, exact=True)
-    w0, d = np.asarray(w0, float), np.asarray(direction, float)
     if A.status != Status.OK:
         return []
     N, h = A.halfspaces.normals, A.halfspaces.offsets

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mcdpr_sim.analytic import inputs
 from mcdpr_sim.robot import Robot
 
 #: Cables shorter than this (m) have no defined direction: the platform sits on the exit.
@@ -63,8 +64,7 @@ def exit_points(robot: Robot, rho: np.ndarray) -> np.ndarray:
 def cable_geometry(robot: Robot, rho: np.ndarray, pose: np.ndarray) -> CableGeometry:
     """Cable vectors, lengths and unit directions; see CableGeometry."""
     a = robot.arrays
-    rho = np.asarray(rho, float)
-    pose = np.asarray(pose, float)
+    rho, pose = inputs.configuration(robot, rho, pose)
     batch = np.broadcast_shapes(rho.shape[:-1], pose.shape[:-1])
     rho = np.broadcast_to(rho, batch + rho.shape[-1:])
     pose = np.broadcast_to(pose, batch + (3,))

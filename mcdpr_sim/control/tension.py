@@ -101,6 +101,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from mcdpr_sim.analytic import inputs
 from mcdpr_sim.analytic.aws import SINGULAR_TOL as _SINGULAR_TOL
 from mcdpr_sim.analytic.aws import kernel_vector, tension_set
 from mcdpr_sim.analytic.statics import tipping_row_name
@@ -202,10 +203,7 @@ def tension_problem(robot: Robot, rho: np.ndarray, pose: np.ndarray, mode: Mode 
     """
     mode = Mode(mode)
     tipping_margin = _check_margin(tipping_margin)
-    rho = np.asarray(rho, float)
-    pose = np.asarray(pose, float)
-    if rho.shape[-1:] != (robot.n_bases,) or pose.shape[-1:] != (3,):
-        raise ValueError(f"rho must be (..., {robot.n_bases}) and pose (..., 3); got {rho.shape} and {pose.shape}")
+    rho, pose = inputs.configuration(robot, rho, pose)
     ts = tension_set(robot, rho, pose, tipping=mode is Mode.TIPPING)
     a = robot.arrays
     ref = 0.5 * (a.tau_min + a.tau_max) if tau_ref is None else np.asarray(tau_ref, float)
@@ -299,16 +297,15 @@ def _finish(status, tau, W, C, d, w, names, solver) -> TensionSolution:
 def _check(problem: TensionProblem, w: np.ndarray) -> np.ndarray:
     if not isinstance(problem, TensionProblem):
         raise ValueError(f"expected a TensionProblem (see tension_problem), got {type(problem).__name__}")
-    w = np.asarray(w, float)
-    if w.shape[-1:] != (3,):
-        raise ValueError(f"the wrench must be (..., 3) (f_x N, f_y N, m N m); got shape {w.shape}")
+    w = inputs.points(w, "w", inputs.WRENCH_UNITS)
+    if w.ndim > len(problem.batch_shape) + 1:
+        raise inputs.AnalyticInputError(f"w: expected one wrench per configuration, shape {problem.batch_shape + (3,)}"
+                                        f" ({inputs.WRENCH_UNITS}), got shape {w.shape}")
     try:
         if w.shape != problem.batch_shape + (3,):
             w = np.broadcast_to(w, problem.batch_shape + (3,))
     except ValueError:
         raise ValueError(f"wrench batch {w.shape[:-1]} does not match the configurations' {problem.batch_shape}") from None
-    if not np.isfinite(w).all():
-        raise ValueError("the wrench contains NaN or inf")
     return w
 
 
@@ -545,8 +542,10 @@ def _min_norm_point(P: np.ndarray, max_iter: int = 1000) -> tuple[np.ndarray, np
     Returns (S, lam): indices of the corral and its convex weights, x = lam @ P[S].
     Finite and exact up to round-off (Wolfe 1976).
     """
-    scale = max(1.0, float((P * P).sum(-1).max()))
-    eps = 1e-12 * scale
+    # Work on P / |P|max: the weights lam are scale-free, and K below stays well conditioned
+    # (with wrenches of ~10 kN its entries spanned 1 .. 1e9 and lstsq lost every weight).
+    P = P / max(1.0, float(np.sqrt((P * P).sum(-1).max())))
+    eps = 1e-12
     S = [int(np.argmin((P * P).sum(-1)))]
     lam = np.array([1.0])
     for _ in range(max_iter):
@@ -572,6 +571,7 @@ def _min_norm_point(P: np.ndarray, max_iter: int = 1000) -> tuple[np.ndarray, np
             theta = min(1.0, float(np.min(lam[dec] / (lam[dec] - alpha[dec])))) if dec.any() else 1.0
             lam = lam + theta * (alpha - lam)
             keep = lam > 1e-14
+            keep[int(np.argmax(lam))] = True              # the corral is never empty
             S = [s for s, kp in zip(S, keep) if kp]
             lam = lam[keep] / lam[keep].sum()
     return np.array(S), lam
@@ -769,7 +769,9 @@ class FastDistributor:
         except (TypeError, ValueError):              # the numpy path says what is wrong
             return solve_closed_form(self._problem(rho, pose, tau_ref), w)
         rho, pose, w = rho_, pose_, w_
-        if rho.shape == (self._p,) and pose.shape == (3,) and w.shape == (3,) and ref.shape == (4,):
+        # NaN/inf go to the numpy path, which names the argument.
+        if (rho.shape == (self._p,) and pose.shape == (3,) and w.shape == (3,) and ref.shape == (4,)
+                and all(map(math.isfinite, rho.tolist() + pose.tolist() + w.tolist()))):
             out = np.empty(7 + self._m)
             # Writable copies: the kernel types its inputs together, and a read-only view (a
             # broadcast row, say) would not match the others.

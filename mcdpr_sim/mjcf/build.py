@@ -391,7 +391,10 @@ def _add_scene(spec: mujoco.MjSpec, robot: Robot) -> None:
     floor.contype, floor.conaffinity = 0, 1
     light = spec.worldbody.add_light()
     light.name, light.pos, light.dir = "top", _sig([0.5 * (x0 + x1), -2.0, ytop + 3.0]), [0.0, 0.5, -1.0]
-    light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    if hasattr(mujoco, "mjtLightType"):        # MuJoCo >= 3.3.3: a light type enum
+        light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    else:                                       # older: a flag
+        light.directional = True
     light.castshadow = False
     # Cameras on -y looking along +y (x right, z up: the paper picture), 45 deg fovy, 4:3.
     quat = _CAMERA_QUAT

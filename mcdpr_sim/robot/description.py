@@ -22,9 +22,14 @@ import numpy as np
 
 from mcdpr_sim.robot.errors import InputError
 from mcdpr_sim.robot.shipped import ROBOTS_DIR
-from mcdpr_sim.robot.tomlfile import checked_number, load_toml
+from mcdpr_sim.robot.tomlfile import check_keys, checked_number, load_toml
 
 ROLES = ("passive", "active")
+# Keys each table of a robot file may hold (exits and attachments tables are named by the user).
+ROBOT_KEYS = ("name", "gravity", "platform", "bases", "cables")
+PLATFORM_KEYS = ("mass", "inertia", "attachments")
+BASE_KEYS = ("name", "role", "mass", "cog", "contacts", "exits", "rho", "rho_min", "rho_max", "rho_dot_max")
+CABLE_KEYS = ("name", "base", "exit", "attachment", "tau_min", "tau_max", "speed_max")
 
 
 class RobotFileError(InputError):
@@ -203,6 +208,13 @@ def _get(table: dict, key: str, where: str) -> Any:
     return table[key]
 
 
+def _name(table: dict, key: str, where: str) -> str:
+    v = _get(table, key, where)
+    if not isinstance(v, str):
+        raise _fail(f"{where}.{key}", f"expected a name, got {v!r}", f"write {key} = \"...\" (a quoted string)")
+    return v
+
+
 def _number(table: dict, key: str, where: str, *, minimum: float | None = None,
             strictly: bool = False, default: float | None = None) -> float:
     name = f"{where}.{key}" if where else key
@@ -225,8 +237,9 @@ def _points_table(v: Any, name: str) -> dict[str, tuple[float, float]]:
 
 
 def _parse_base(t: dict, where: str) -> Base:
-    name = _get(t, "name", where)
-    role = _get(t, "role", where)
+    check_keys(t, BASE_KEYS, where, RobotFileError)
+    name = _name(t, "name", where)
+    role = _name(t, "role", where)
     if role not in ROLES:
         raise _fail(f"{where}.role", f"unknown role {role!r}", f"use one of {ROLES}")
     mass = _number(t, "mass", where, minimum=0.0, strictly=True)
@@ -264,19 +277,20 @@ def _parse_base(t: dict, where: str) -> Base:
     if not passive and rho_dot_max == 0.0:
         raise _fail(f"{where}.rho_dot_max", "an active base with zero speed cannot move",
                     "give a positive speed bound in m/s or set role = 'passive'")
-    return Base(name=str(name), role=role, mass=mass, cog=cog, contacts=contacts, exits=exits,
+    return Base(name=name, role=role, mass=mass, cog=cog, contacts=contacts, exits=exits,
                 rho=rho, rho_min=rho_min, rho_max=rho_max, rho_dot_max=rho_dot_max)
 
 
 def _parse_cable(t: dict, where: str, bases: dict[str, Base], platform: Platform) -> Cable:
-    name = str(_get(t, "name", where))
-    base = _get(t, "base", where)
+    check_keys(t, CABLE_KEYS, where, RobotFileError)
+    name = _name(t, "name", where)
+    base = _name(t, "base", where)
     if base not in bases:
         raise _fail(f"{where}.base", f"unknown base {base!r}", f"use one of {sorted(bases)}")
-    ex = _get(t, "exit", where)
+    ex = _name(t, "exit", where)
     if ex not in bases[base].exits:
         raise _fail(f"{where}.exit", f"base {base!r} has no exit {ex!r}", f"use one of {sorted(bases[base].exits)}")
-    att = _get(t, "attachment", where)
+    att = _name(t, "attachment", where)
     if att not in platform.attachments:
         raise _fail(f"{where}.attachment", f"unknown attachment {att!r}",
                     f"use one of {sorted(platform.attachments)}")
@@ -299,11 +313,10 @@ def _unique(names: list[str], where: str) -> None:
 
 def robot_from_dict(data: dict, source: str = "") -> Robot:
     """Build and validate a Robot from a parsed TOML table (see ``load_robot``)."""
+    check_keys(data, ROBOT_KEYS, "", RobotFileError)
     name = str(data.get("name", Path(source).stem if source else "robot"))
     gravity = _number(data, "gravity", "", minimum=0.0, strictly=True, default=9.81)
-    pt = _get(data, "platform", "")
-    if not isinstance(pt, dict):
-        raise _fail("platform", "expected a table", "write a [platform] table")
+    pt = check_keys(_get(data, "platform", ""), PLATFORM_KEYS, "platform", RobotFileError)
     platform = Platform(
         mass=_number(pt, "mass", "platform", minimum=0.0, strictly=True),
         inertia=_number(pt, "inertia", "platform", minimum=0.0, strictly=True, default=0.01),

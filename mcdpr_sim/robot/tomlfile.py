@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -32,6 +33,24 @@ def load_toml(path: str | Path, error: type[ValueError], kind: str, example: str
         return from_dict(data, source=str(path))
     except error as exc:
         raise error(f"{path}: {exc}") from None
+
+
+def check_keys(table, known, where: str, error_cls: type[ValueError]) -> dict:
+    """``table`` if it is a table (dict) with no key outside ``known``; else ``error_cls`` naming
+    the field path, e.g. ``platform.intertia: unknown key; did you mean 'inertia'? (known: ...)``.
+
+    where: the table's field path ('' for the top level, ``bases[1]`` for an array-of-tables entry).
+    """
+    if not isinstance(table, dict):
+        header = f"[[{where.split('[')[0]}]]" if where.endswith("]") else f"[{where}]"
+        raise error_cls(f"{where or 'file'}: expected a table, got {table!r}; write a {header} table")
+    names = sorted(known)
+    for key in table:
+        if key not in known:
+            close = difflib.get_close_matches(str(key), names, n=1)
+            fix = f"did you mean {close[0]!r}?" if close else "remove it or correct the name"
+            raise error_cls(f"{where + '.' if where else ''}{key}: unknown key; {fix} (known: {', '.join(names)})")
+    return table
 
 
 def checked_number(v, name: str, error: type[ValueError], *, minimum: float | None = None,

@@ -26,6 +26,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from mcdpr_sim import jsonio
+
 from .cases import GROUPS, StaticCase, case_key, sample_static_cases
 from .static import run_static_case
 
@@ -142,5 +144,5 @@ def run_campaign(out_dir=None, quick: bool = False, workers: int | None = None, 
     summary["size"] = {"quick": bool(quick), "n_configs": size.n_configs, "n_directions": size.n_directions,
                        "pareto": list(size.pareto_labels), "short_t2": list(size.short_t2)}
     write_report(out, summary, results)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=True))
+    jsonio.write_atomic(out / "summary.json", jsonio.dumps(summary, indent=1))
     return summary

@@ -359,9 +359,9 @@ def test_singular_and_degenerate_configurations_give_finite_tensions():
 def test_bad_arguments_raise_value_error():
     robot = default_robot()
     prob = tension_problem(robot, [0.0, 2.0], [1.0, 1.0, 0.0])
-    with pytest.raises(ValueError, match="wrench"):
+    with pytest.raises(ValueError, match=r"^w: expected shape \(\.\.\., 3\)"):
         solve_closed_form(prob, [0.0, 9.81])
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match="^w: must be finite"):
         solve_closed_form(prob, [0.0, np.nan, 0.0])
     with pytest.raises(ValueError, match="rho"):
         tension_problem(robot, [0.0, 2.0, 3.0], [1.0, 1.0, 0.0])
@@ -449,13 +449,13 @@ def test_compiled_scalar_path_defers_odd_inputs_to_the_numpy_path():
     a = distribute(robot, [0.0, 2.0], [0.5, 2.1, 0.0], w)
     b = solve_closed_form(tension_problem(robot, [0.0, 2.0], [0.5, 2.1, 0.0]), w)
     assert a.status == b.status == Status.DEGENERATE_CABLE and np.array_equal(a.tau, b.tau)
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match="^w: must be finite"):
         distribute(robot, rho, pose, [0.0, np.inf, 0.0])
     with pytest.raises(ValueError, match="rho"):
         distribute(robot, [0.0, 2.0, 3.0], pose, w)
     with pytest.raises(ValueError, match="tau_ref"):
         distribute(robot, rho, pose, w, tau_ref=[1.0, 2.0])
-    with pytest.raises(ValueError, match="wrench"):
+    with pytest.raises(ValueError, match=r"^w: expected shape \(\.\.\., 3\)"):
         distribute(robot, rho, pose, [0.0, 9.81])
 
 
@@ -469,3 +469,21 @@ def test_fast_path_accepts_read_only_views():
         got = distribute(r, rho, pose, w, mode=mode)
         ref = distribute(r, rho.copy(), pose.copy(), w.copy(), mode=mode)
         np.testing.assert_allclose(got.tau, ref.tau, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["planar_fastkit", "light_bases", "tension_floor"])
+def test_far_outside_wrenches_give_the_closest_feasible_tensions(name):
+    """Wrenches of 0.1-100 kN, far outside the AWS, never raise (Wolfe's corral used to
+    empty: IndexError) and give finite tensions inside the cable limits."""
+    from mcdpr_sim.robot import resolve_robot
+
+    robot = resolve_robot(name)
+    a = robot.arrays
+    rng = np.random.default_rng(7)
+    for i in range(400):
+        rho = np.array([0.0, rng.uniform(1.6, 4.0)])
+        pose = np.array([rng.uniform(0.5, 1.5), rng.uniform(0.4, 1.8), rng.uniform(-0.3, 0.3)])
+        w = rng.normal(size=3) * 10 ** rng.uniform(2, 5)
+        sol = distribute(robot, rho, pose, w, mode=(Mode.TIPPING, Mode.CLASSIC)[i % 2])
+        assert np.isfinite(sol.tau).all()
+        assert (sol.tau >= a.tau_min - 1e-6).all() and (sol.tau <= a.tau_max + 1e-6).all()

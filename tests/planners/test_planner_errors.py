@@ -1,11 +1,14 @@
 """Bad input gives a clear error naming the field or the points and why (never a crash or empty file)."""
 
+import copy
+import tomllib
+
 import pytest
 
-from mcdpr_sim.robot import default_robot
+from mcdpr_sim.robot import TASKS_DIR, default_robot
 from planners.__main__ import main
 from planners.planner import PlanningError, plan_task
-from planners.task import TaskFileError, load_task, task_from_dict
+from planners.task import TaskFileError, default_task, load_task, task_from_dict
 
 ROBOT = default_robot()
 
@@ -29,6 +32,50 @@ def task(points=((0.55, 0.80), (1.40, 1.50), (1.80, 0.60)), mass=(1.0, 2.5), t_m
 def test_task_file_errors_name_the_field(data, field):
     with pytest.raises(TaskFileError, match=field.replace("[", r"\[").replace("]", r"\]")):
         task_from_dict(data)
+
+
+PAPER = tomllib.loads((TASKS_DIR / "paper_pick_place.toml").read_text())
+
+
+def _rename(table: dict, old: str, new: str) -> None:
+    table[new] = table.pop(old)
+
+
+# Misspelled keys and wrong types: (mutation of the paper task, field path named, suggestion).
+BAD_KEYS = {
+    "time.t_maxx": (lambda d: d["time"].update(t_maxx=[3.0, 3.0]), "time.t_maxx", "'t_max'"),
+    "rsw table": (lambda d: _rename(d, "rws", "rsw"), "rsw", "'rws'"),
+    "segment table": (lambda d: _rename(d, "segments", "segment"), "segment", "'segments'"),
+    "robt": (lambda d: _rename(d, "robot", "robt"), "robt", "'robot'"),
+    "path.phii": (lambda d: _rename(d["path"], "phi", "phii"), "path.phii", "'phi'"),
+    "segments[1].mas": (lambda d: d["segments"][1].update(mas=3.0), "segments[1].mas", "'mass'"),
+    "time.sampleing": (lambda d: _rename(d["time"], "sampling", "sampleing"), "time.sampleing", "'sampling'"),
+    "rts.boxx": (lambda d: _rename(d["rts"], "box", "boxx"), "rts.boxx", "'box'"),
+    "planner.rho_stp": (lambda d: _rename(d["planner"], "rho_step", "rho_stp"), "planner.rho_stp", "'rho_step'"),
+    "segments = [1, 2]": (lambda d: d.update(segments=[1, 2]), "segments[0]", "[[segments]] table"),
+    "time = 5": (lambda d: d.update(time=5), "time", "[time] table"),
+    "rws = [table]": (lambda d: d.update(rws=[{"box": [0.0, 0.0, 0.0]}]), "rws", "[rws] table"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_KEYS))
+def test_unknown_keys_and_wrong_types_name_key_and_fix(case):
+    fn, field, suggestion = BAD_KEYS[case]
+    data = copy.deepcopy(PAPER)
+    fn(data)
+    with pytest.raises(TaskFileError) as exc:
+        task_from_dict(data)
+    msg = str(exc.value)
+    assert msg.startswith(f"{field}: "), msg
+    assert suggestion in msg, msg
+    assert "\n" not in msg
+
+
+def test_shipped_tasks_and_plan_file_tasks_load():
+    for f in sorted(TASKS_DIR.glob("*.toml")):
+        load_task(f)
+    t = default_task()
+    assert task_from_dict(t.to_dict()) == t        # the task as written into plan files
 
 
 def test_missing_task_file(tmp_path):

@@ -89,3 +89,18 @@ def test_infeasible_scheme_is_not_exported(planned):
     assert not sc.feasible and "path point k=" in sc.reason
     with pytest.raises(ValueError, match="no plan to export"):
         plan_dict(ROBOT, task, res.maps.samples, sc, res.maps.rho_step)
+
+
+def test_plan_file_times_carry_no_float_noise(planned, tmp_path):
+    """Grid times k * 0.1 s are 6.800000000000001 as floats: the plan writes 6.8 (and f1, total alike)."""
+    task, res, _ = planned
+    from planners.dp import solve
+    times = (0.1 * 68, 0.1 * 9)
+    assert repr(times[0]) == "6.800000000000001"                      # the noise this guards against
+    sc = solve(res.maps, times, ROBOT.bases[ROBOT.active_base].rho_dot_max, task.dwell)
+    assert sc.feasible
+    path = write_plan(tmp_path / "noisy.json", plan_dict(ROBOT, task, res.maps.samples, sc, res.maps.rho_step))
+    p = json.loads(path.read_text())
+    assert p["times"]["segments"] == [6.8, 0.9] and p["times"]["total"] == 7.7 and p["objectives"]["f1"] == 7.7
+    head = path.read_text().split('"points"')[0]                       # everything but the per-point lists
+    assert "00000000" not in head and "99999999" not in head

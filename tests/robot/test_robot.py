@@ -60,6 +60,49 @@ def test_bad_robot_names_field(case):
     assert ";" in msg  # problem; fix
 
 
+def _rename(table: dict, old: str, new: str) -> None:
+    table[new] = table.pop(old)
+
+
+# Misspelled keys and wrong types: (mutation, field path named, suggestion in the message).
+BAD_KEYS = {
+    "platform.intertia": (lambda d: d["platform"].update(intertia=0.5), "platform.intertia", "'inertia'"),
+    "gravty": (lambda d: d.update(gravty=1.62), "gravty", "'gravity'"),
+    "platfrom table": (lambda d: _rename(d, "platform", "platfrom"), "platfrom", "'platform'"),
+    "cable table": (lambda d: _rename(d, "cables", "cable"), "cable", "'cables'"),
+    "bases[1].rho_dot_mx": (lambda d: _rename(d["bases"][1], "rho_dot_max", "rho_dot_mx"),
+                            "bases[1].rho_dot_mx", "'rho_dot_max'"),
+    "bases[0].cogg": (lambda d: d["bases"][0].update(cogg=[0.0, 0.3]), "bases[0].cogg", "'cog'"),
+    "cables[2].tau_mx": (lambda d: d["cables"][2].update(tau_mx=10.0), "cables[2].tau_mx", "'tau_max'"),
+    "cables[0].atachment": (lambda d: _rename(d["cables"][0], "attachment", "atachment"),
+                            "cables[0].atachment", "'attachment'"),
+    "bases = [1, 2]": (lambda d: d.update(bases=[1, 2]), "bases[0]", "[[bases]] table"),
+    "cables = strings": (lambda d: d.update(cables=["c11", "c21", "c12", "c22"]), "cables[0]", "[[cables]] table"),
+    "platform = [1]": (lambda d: d.update(platform=[1.0]), "platform", "[platform] table"),
+    "base = ['mb2']": (lambda d: d["cables"][2].update(base=["mb2"]), "cables[2].base", 'base = "..."'),
+    "exit = 1": (lambda d: d["cables"][1].update(exit=1), "cables[1].exit", 'exit = "..."'),
+    "role = ['active']": (lambda d: d["bases"][1].update(role=["active"]), "bases[1].role", 'role = "..."'),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_KEYS))
+def test_unknown_keys_and_wrong_types_name_key_and_fix(case):
+    fn, field, suggestion = BAD_KEYS[case]
+    with pytest.raises(RobotFileError) as exc:
+        robot_from_dict(_mutate(fn))
+    msg = str(exc.value)
+    assert msg.startswith(f"{field}: "), msg
+    assert suggestion in msg, msg
+    assert "\n" not in msg
+
+
+def test_shipped_robots_load():
+    from mcdpr_sim.robot import resolve_robot, shipped_robot_names
+
+    for name in shipped_robot_names():
+        assert resolve_robot(name).name == name
+
+
 def test_bad_file_paths(tmp_path):
     with pytest.raises(RobotFileError, match="no such robot file"):
         load_robot(tmp_path / "nope.toml")
