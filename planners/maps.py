@@ -12,7 +12,7 @@ and likewise nu_k(rho_2; T) = min_l (a'_l - b'_l y), y = 1 / T. So each
 configuration carries a few lines in x; evaluating every time is one small min.
 
 Exactness: the fast (Fourier-Motzkin) half-spaces give mu exactly where mu >= 0
-and its exact sign elsewhere (``mcdpr_sim.aws``), which is all the planner
+and its exact sign elsewhere (``mcdpr_sim.analytic.aws``), which is all the planner
 uses: the feasible x interval [x_lo, x_hi] (all lines >= 0) is exact, and inside
 it the minimum over the lines is the exact margin. Outside it a map value is -inf.
 

@@ -31,7 +31,7 @@ creates the ``mujoco.egl`` or ``mujoco.osmesa`` context itself, and decides per 
 
 - in this process, when its OpenGL is not bound yet or is bound to the requested
   backend (``process_backend``);
-- otherwise in a child process (``python -m mcdpr_sim.render --worker``) whose
+- otherwise in a child process (``python -m mcdpr_sim.render.offscreen --worker``) whose
   ``MUJOCO_GL`` and ``PYOPENGL_PLATFORM`` are set to the backend before it imports
   mujoco. This is also how ``auto`` falls back to osmesa after egl failed in this
   process, and how one process renders with both backends (tests, benchmark).
@@ -298,7 +298,7 @@ def probe_backend(backend: str, *, isolate: bool = True) -> str | None:
     """
     (backend,) = resolve_backends(backend)
     if isolate:
-        code = ("import sys; from mcdpr_sim import render as r\n"
+        code = ("import sys; from mcdpr_sim.render import offscreen as r\n"
                 "try:\n    c = r._make_context(sys.argv[1], 16, 16); c.free()\n"
                 "except r._BackendUnavailable as e:\n    print(e); sys.exit(3)\n")
         p = subprocess.run([sys.executable, "-c", code, backend], env=_child_env(backend),
@@ -638,7 +638,7 @@ def _worker(job_file: str, res_file: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m mcdpr_sim.render --probe`` prints which backends work here."""
+    """``python -m mcdpr_sim.render.offscreen --probe`` prints which backends work here."""
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) == 3 and argv[0] == "--worker":
         return _worker(argv[1], argv[2])

@@ -1,6 +1,6 @@
 """The AWS against the seed paper's own base-equilibrium hyperplanes (Rasheed et al.
 2018, Sec. 3.1-3.2, Eq. 7, 13-22), built here from the printed formulas and
-independently of ``mcdpr_sim.statics`` / ``mcdpr_sim.aws``.
+independently of ``mcdpr_sim.analytic.statics`` / ``aws``.
 
 Only ``geometry.cable_geometry`` is borrowed (u_ij, r_ij, attachment and exit
 points). Every tipping moment, tipping coefficient and hyperplane below is computed

@@ -1,6 +1,6 @@
 """The MuJoCo model is the same robot as the analytic model, measured.
 
-Analytic side: mcdpr_sim.geometry / statics. Simulated side: mcdpr_sim.mjcf (built
+Analytic side: mcdpr_sim.analytic.geometry / statics. Simulated side: mcdpr_sim.mjcf (built
 from the robot description only). Tension distributions are found here, test-side
 (scipy linprog), never by the simulator.
 """

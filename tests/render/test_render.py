@@ -228,3 +228,10 @@ def test_auto_falls_back_to_osmesa(tmp_path):
     p = _run_hidden(tmp_path, "libEGL", "auto")
     assert p.returncode == 0 and "OK" in p.stdout, p.stdout + p.stderr
     assert (tmp_path / "x.png").is_file()
+
+
+@pytest.mark.parametrize("backend", render.BACKENDS)
+def test_probe_in_a_child_process(backend):
+    """probe_backend(isolate=True) runs its probe in a child (the paper case calls it first)."""
+    _require(backend)
+    assert render.probe_backend(backend, isolate=True) is None
