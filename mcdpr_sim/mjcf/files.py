@@ -81,7 +81,7 @@ def _readme(robot: Robot, source: str, model: mujoco.MjModel, options: PhysicsOp
         "## How it was derived",
         "",
         "- Paper frame (x, y up, CCW) maps to MuJoCo's x-z plane with gravity -z; hinges",
-        "  turn about -y so their qpos is the paper CCW angle (`mcdpr_sim/frames.py`).",
+        "  turn about -y so their qpos is the paper CCW angle (`mcdpr_sim/mjcf/frames.py`).",
         "- Slide qpos are world coordinates (joint `ref`), so qpos = (rho_j, 0, tilt_j) per",
         "  base and (x, y, phi) for the platform.",
         f"- Initial configuration (keyframe `initial`): rho = {np.round(rho, 6).tolist()} m,",
