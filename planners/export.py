@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from mcdpr_sim import jsonio
 from mcdpr_sim.robot import Robot
 from mcdpr_sim.robot.errors import InputError
 
@@ -118,14 +119,9 @@ def plan_dict(robot: Robot, task: Task, samples: PathSamples, scheme: Scheme, rh
 
 
 def write_plan(path: str | Path, plan: dict[str, Any]) -> Path:
-    """Write a plan dict as JSON (atomically: no half-written file on error)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(plan, indent=1, allow_nan=False)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
+    """Write a plan dict as JSON (atomically, through a unique temporary file: concurrent
+    writers never share one; no half-written file on error)."""
+    return jsonio.write_atomic(path, json.dumps(plan, indent=1, allow_nan=False))
 
 
 def load_plan(path: str | Path, robot: Robot | None = None) -> dict[str, Any]:

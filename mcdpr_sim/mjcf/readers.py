@@ -18,14 +18,12 @@ def tendon_lengths(data: mujoco.MjData, idx: ModelIndex) -> np.ndarray:
 
 def tendon_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     """Dense tendon Jacobian (ntendon, nv), d length / d qvel."""
-    if not hasattr(model, "ten_J_rownnz"):      # MuJoCo 3.x: ten_J is dense, or sparse in MjData
-        if data.ten_J.size == model.ntendon * model.nv:
-            return np.array(data.ten_J).reshape(model.ntendon, model.nv)
-        J = np.zeros((model.ntendon, model.nv))
-        mujoco.mju_sparse2dense(J, data.ten_J, data.ten_J_rownnz, data.ten_J_rowadr, data.ten_J_colind)
-        return J
+    # MuJoCo 4.x keeps the sparse layout in MjModel; 3.x in MjData, or ten_J is dense there.
+    layout = model if hasattr(model, "ten_J_rownnz") else data
+    if layout is data and data.ten_J.size == model.ntendon * model.nv:
+        return np.array(data.ten_J).reshape(model.ntendon, model.nv)
     J = np.zeros((model.ntendon, model.nv))
-    mujoco.mju_sparse2dense(J, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr, model.ten_J_colind)
+    mujoco.mju_sparse2dense(J, data.ten_J, layout.ten_J_rownnz, layout.ten_J_rowadr, layout.ten_J_colind)
     return J
 
 

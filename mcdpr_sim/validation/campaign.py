@@ -74,9 +74,7 @@ def _cached(path: Path) -> dict | None:
 
 
 def _write(path: Path, result: dict) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(result, allow_nan=True))
-    os.replace(tmp, path)
+    jsonio.write_atomic(path, json.dumps(result, allow_nan=True))   # the cache keeps NaN as NaN
 
 
 def _work(args):

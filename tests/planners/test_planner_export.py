@@ -104,3 +104,17 @@ def test_plan_file_times_carry_no_float_noise(planned, tmp_path):
     assert p["times"]["segments"] == [6.8, 0.9] and p["times"]["total"] == 7.7 and p["objectives"]["f1"] == 7.7
     head = path.read_text().split('"points"')[0]                       # everything but the per-point lists
     assert "00000000" not in head and "99999999" not in head
+
+
+def test_concurrent_plan_writes_never_collide(tmp_path):
+    """write_plan used one fixed temp name: concurrent writers of one plan failed (25 of 600)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from planners.export import write_plan
+
+    path = tmp_path / "plans" / "P1.json"
+    plans = [{"schema": "x", "i": i} for i in range(200)]
+    with ThreadPoolExecutor(8) as pool:
+        list(pool.map(lambda p: write_plan(path, p), plans))
+    assert json.loads(path.read_text())["i"] in range(200)
+    assert list(path.parent.iterdir()) == [path]          # no temporary file left behind
