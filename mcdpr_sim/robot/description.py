@@ -35,7 +35,8 @@ ROLES = ("passive", "active")
 # Keys each table of a robot file may hold (exits and attachments tables are named by the user).
 ROBOT_KEYS = ("name", "gravity", "platform", "bases", "cables", "cable_model", "winch")
 PLATFORM_KEYS = ("mass", "inertia", "attachments")
-BASE_KEYS = ("name", "role", "mass", "cog", "contacts", "exits", "rho", "rho_min", "rho_max", "rho_dot_max")
+BASE_KEYS = ("name", "role", "mass", "cog", "contacts", "exits", "rho", "rho_min", "rho_max", "rho_dot_max",
+             "friction", "accel_max", "drive_force_max")
 CABLE_KEYS = ("name", "base", "exit", "attachment", "tau_min", "tau_max", "speed_max", "winch")
 
 # Plausibility limits (SI units). Beyond them the float maths overflows (squares of 1e300) or the
@@ -46,6 +47,8 @@ MAX_MASS_KG = 1e6          # base and platform masses (kg)
 MAX_INERTIA = 1e6          # platform inertia (kg m^2)
 MAX_TENSION_N = 1e7        # cable tension limits (N)
 MAX_SPEED = 1e3            # cable and base speed limits (m/s)
+MAX_FRICTION = 10.0        # Coulomb coefficient of a base's feet on the ground (a rubber wheel is ~1)
+MAX_ACCEL = 1e3            # base acceleration bound (m/s^2)
 MAX_GRAVITY = 100.0        # gravity (m/s^2): ten times the Earth's
 MAX_WINCH_VALUE = 1e9      # any winch number (SI): a 100 mm steel rope's EA is ~1e9 N; the rest is far smaller
 #: Cables that every command needs today: the fast AWS (``analytic.aws``), the closed-form tension
@@ -75,6 +78,12 @@ class Base:
     rho : float, m, position (fixed for a passive base, initial for an active one).
     rho_min, rho_max : float, m, position bounds.
     rho_dot_max : float, m/s, speed bound (0 for a passive base).
+    friction : float or None, Coulomb coefficient mu_f of the feet (all feet summed: no slip is
+        |H| <= mu_f N). None: the base is held rigidly along x (the paper's model, no sliding rows).
+    accel_max : float, m/s^2, bound on |rho_ddot| of an active base (inf: the paper's quasi-static
+        planning, the base may change speed instantly; 0 for a passive base).
+    drive_force_max : float, N, the drive's force limit of an active base in the simulator (inf:
+        unlimited; 0 for a passive base).
     """
 
     name: str
@@ -87,10 +96,18 @@ class Base:
     rho_min: float
     rho_max: float
     rho_dot_max: float
+    friction: float | None = None
+    accel_max: float = math.inf
+    drive_force_max: float = math.inf
 
     @property
     def is_active(self) -> bool:
         return self.role == "active"
+
+    @property
+    def slides(self) -> bool:
+        """True when the base is held by friction (sliding rows), False when held rigidly."""
+        return self.friction is not None
 
 
 @dataclass(frozen=True)
@@ -186,7 +203,9 @@ class RobotArrays:
     exit_local [q, 2] m (base-local), attach_local [q, 2] m (platform frame),
     cable_base [q] int, tau_min/tau_max [q] N, speed_max [q] m/s,
     base_mass [p] kg, cog_local [p, 2] m, contact_x [p, 2] m (leftmost, rightmost
-    ground contact, base-local), rho_dot_max [p] m/s, rho_min/rho_max [p] m.
+    ground contact, base-local), rho_dot_max [p] m/s, rho_min/rho_max [p] m,
+    friction [p] (mu_f; 0 for a rigidly held base), slides [p] bool (base held by friction),
+    accel_max [p] m/s^2 (inf: unbounded, 0: passive).
     """
 
     exit_local: np.ndarray
@@ -202,6 +221,9 @@ class RobotArrays:
     rho_min: np.ndarray
     rho_max: np.ndarray
     gravity: float
+    friction: np.ndarray
+    slides: np.ndarray
+    accel_max: np.ndarray
 
     @staticmethod
     def from_robot(robot: Robot) -> "RobotArrays":
@@ -222,6 +244,9 @@ class RobotArrays:
             rho_min=np.array([b.rho_min for b in robot.bases], float),
             rho_max=np.array([b.rho_max for b in robot.bases], float),
             gravity=float(robot.gravity),
+            friction=np.array([b.friction or 0.0 for b in robot.bases], float),
+            slides=np.array([b.slides for b in robot.bases], bool),
+            accel_max=np.array([b.accel_max for b in robot.bases], float),
         )
         for v in arrs.values():
             if isinstance(v, np.ndarray):
@@ -343,8 +368,21 @@ def _parse_base(t: dict, where: str) -> Base:
     if not passive and rho_dot_max == 0.0:
         raise _fail(f"{where}.rho_dot_max", "an active base with zero speed cannot move",
                     "give a positive speed bound in m/s or set role = 'passive'")
+    friction = None
+    if "friction" in t:
+        friction = _number(t, "friction", where, minimum=0.0, strictly=True, maximum=MAX_FRICTION)
+    accel_max = drive_force_max = 0.0 if passive else math.inf
+    for key in ("accel_max", "drive_force_max"):
+        if key in t and passive:
+            raise _fail(f"{where}.{key}", "a passive base does not move", f"remove {key} or set role = 'active'")
+    if "accel_max" in t:
+        accel_max = _number(t, "accel_max", where, minimum=0.0, strictly=True, maximum=MAX_ACCEL)
+    if "drive_force_max" in t:
+        drive_force_max = _number(t, "drive_force_max", where, minimum=0.0, strictly=True,
+                                  maximum=MAX_MASS_KG * MAX_ACCEL)
     return Base(name=name, role=role, mass=mass, cog=cog, contacts=contacts, exits=exits,
-                rho=rho, rho_min=rho_min, rho_max=rho_max, rho_dot_max=rho_dot_max)
+                rho=rho, rho_min=rho_min, rho_max=rho_max, rho_dot_max=rho_dot_max,
+                friction=friction, accel_max=accel_max, drive_force_max=drive_force_max)
 
 
 def _parse_cable(t: dict, where: str, bases: dict[str, Base], platform: Platform) -> Cable:
@@ -451,10 +489,32 @@ def robot_from_dict(data: dict, source: str = "") -> Robot:
                     "cables cannot exert a moment on the platform (W has rank 2 everywhere)",
                     "attach the cables at two or more distinct points of the platform")
     _check_base_spans(bases)
+    _check_friction(bases, cables, gravity)
     cable_model = _cable_model(data)
     winches = _winches(data, raw_cables, cables)
     return Robot(name=name, gravity=gravity, bases=bases, platform=platform, cables=cables, source=source,
                  cable_model=cable_model, winches=winches)
+
+
+def _check_friction(bases: tuple[Base, ...], cables: tuple[Cable, ...], gravity: float) -> None:
+    """A friction-held base must be able to stand at rest and, if active, to accelerate.
+
+    At rest its cables pull at least tau_min each: in the worst direction (all horizontal, all
+    lifting) the ground must still hold sum(tau_min) <= mu_f (m g - sum(tau_min)), whatever the
+    pose. Accelerating at accel_max needs m a_max <= mu_f m g even with slack cables."""
+    for j, b in enumerate(bases):
+        if b.friction is None:
+            continue
+        pull = sum(max(c.tau_min, 0.0) for c in cables if c.base == b.name)
+        hold = b.friction * (b.mass * gravity - pull)
+        if pull > hold:
+            raise _fail(f"bases[{j}].friction", f"mu_f = {b.friction} cannot hold the {b.mass} kg base against its "
+                        f"cables' minimum tensions ({pull:g} N in total): friction gives at most {max(hold, 0):g} N",
+                        "raise friction or the base mass, or lower the cables' tau_min")
+        if b.is_active and math.isfinite(b.accel_max) and b.accel_max > b.friction * gravity:
+            raise _fail(f"bases[{j}].accel_max", f"{b.accel_max} m/s^2 needs more traction than mu_f g = "
+                        f"{b.friction * gravity:.4g} m/s^2 (friction {b.friction})",
+                        "lower accel_max or raise friction")
 
 
 def _check_base_spans(bases: tuple[Base, ...]) -> None:
