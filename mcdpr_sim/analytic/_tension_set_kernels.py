@@ -95,14 +95,37 @@ def lifted_rows(W, G, h, tau_min, tau_max, singular_tol):  # pragma: no cover - 
     return A, b, d, singular, K
 
 
+#: m/s^2, ``statics.ACCEL_LIMIT`` (numba freezes it at compile time).
+ACCEL_LIMIT = 1e3
+
+#: Columns of the per-base constants ``base_c`` (p, 7) of the kernels (``aws.base_constants``):
+#: left and right contact x (base-local, m), cog x and y (base-local, m), weight (N), mass (kg),
+#: friction coefficient mu_f (0: held rigidly, no sliding rows).
+BC_CL, BC_CR, BC_GX, BC_GY, BC_WEIGHT, BC_MASS, BC_MU = range(7)
+
+
 @numba.njit(cache=True)
-def config_rows(rho, pose, exit_local, attach_local, cable_base, contact_x, cog_x, weight, tipping, min_length,
+def n_base_rows(base_c, tipping):  # pragma: no cover - compiled
+    """Rows of base equilibrium: 2 tipping rows per base, 2 sliding rows per friction-held base."""
+    if not tipping:
+        return 0
+    t = 2 * base_c.shape[0]
+    for j in range(base_c.shape[0]):
+        if base_c[j, BC_MU] > 0.0:
+            t += 2
+    return t
+
+
+@numba.njit(cache=True)
+def config_rows(rho, pose, accel, exit_local, attach_local, cable_base, base_c, tipping, min_length,
                 W, G, h, ex0, ex1, u0, u1):  # pragma: no cover - compiled
-    """W, unit tipping rows G tau <= h of one configuration (``aws.tension_set``), in place.
+    """W and the unit base rows G tau <= h of one configuration (``aws.tension_set``), in place.
 
     Same order of operations as ``geometry.cable_geometry``, ``wrench_matrix_from`` and
-    ``statics.tipping_halfspaces_from``. W (3, q), G (2p, q) zeroed by the caller (or
-    (0, q) without tipping), h (2p,), scratch ex0, ex1, u0, u1 (q,): world exit points
+    ``statics.base_halfspaces_from``. accel (p,) base accelerations m/s^2 (+x); base_c (p, 7)
+    the base constants (``BC_*``). W (3, q), G (t, q) zeroed by the caller (t =
+    ``n_base_rows``: 2p tipping rows, then 2 sliding rows per friction-held base; (0, q)
+    without tipping), h (t,), scratch ex0, ex1, u0, u1 (q,): world exit points
     and unit vectors (zero for a degenerate cable). Returns True if a cable is
     shorter than min_length (its direction is then zero).
     """
@@ -130,18 +153,31 @@ def config_rows(rho, pose, exit_local, attach_local, cable_base, contact_x, cog_
         W[0, i] = u0[i]
         W[1, i] = u1[i]
         W[2, i] = r0 * u1[i] - r1 * u0[i]
-    if tipping:                                  # statics.tipping_halfspaces_from, unit rows
+    if tipping:                                  # statics.base_halfspaces_from, unit rows
+        k = 2 * p                                # next sliding row
         for j in range(p):
-            cl = rho[j] + contact_x[j, 0]
-            cr = rho[j] + contact_x[j, 1]
-            gx = rho[j] + cog_x[j]
-            h[2 * j] = -(-(gx - cl) * weight[j])
-            h[2 * j + 1] = -(gx - cr) * weight[j]
+            cl = rho[j] + base_c[j, BC_CL]
+            cr = rho[j] + base_c[j, BC_CR]
+            gx = rho[j] + base_c[j, BC_GX]
+            weight = base_c[j, BC_WEIGHT]
+            inertial = base_c[j, BC_MASS] * accel[j] * base_c[j, BC_GY]
+            h[2 * j] = -(-(gx - cl) * weight + inertial)
+            h[2 * j + 1] = -(gx - cr) * weight + inertial
             for i in range(q):
                 if cable_base[i] == j:
                     G[2 * j, i] = (cl - ex0[i]) * u1[i] - (-ex1[i]) * u0[i]
                     G[2 * j + 1, i] = -((cr - ex0[i]) * u1[i] - (-ex1[i]) * u0[i])
-        for r in range(2 * p):
+            mu = base_c[j, BC_MU]
+            if mu > 0.0:
+                m = base_c[j, BC_MASS]
+                for i in range(q):
+                    if cable_base[i] == j:
+                        G[k, i] = u0[i] - mu * u1[i]
+                        G[k + 1, i] = -u0[i] - mu * u1[i]
+                h[k] = mu * weight - m * accel[j]
+                h[k + 1] = mu * weight + m * accel[j]
+                k += 2
+        for r in range(G.shape[0]):
             nr = 0.0
             for i in range(q):
                 nr += G[r, i] * G[r, i]
@@ -154,22 +190,34 @@ def config_rows(rho, pose, exit_local, attach_local, cable_base, contact_x, cog_
 
 
 @numba.njit(cache=True)
-def tension_rows(rho, pose, exit_local, attach_local, cable_base, contact_x, cog_x, weight, tipping,
+def tension_rows(rho, pose, accel, exit_local, attach_local, cable_base, base_c, tipping,
                  min_length):  # pragma: no cover - compiled
-    """``config_rows`` over a batch: rho (B, p), pose (B, 3) -> W (B, 3, q), G (B, 2p or 0, q),
-    h (B, 2p or 0), degenerate (B,)."""
+    """``config_rows`` over a batch: rho (B, p), pose (B, 3), accel (B, p) -> W (B, 3, q),
+    G (B, t, q), h (B, t), degenerate (B,) (t = ``n_base_rows``)."""
     B, p = rho.shape
     q = exit_local.shape[0]
-    t = 2 * p if tipping else 0
+    t = n_base_rows(base_c, tipping)
     W = np.empty((B, 3, q))
     G = np.zeros((B, t, q))
     h = np.zeros((B, t))
     degenerate = np.zeros(B, np.bool_)
     ex0, ex1, u0, u1 = np.empty(q), np.empty(q), np.empty(q), np.empty(q)
     for n in range(B):
-        degenerate[n] = config_rows(rho[n], pose[n], exit_local, attach_local, cable_base, contact_x, cog_x,
-                                    weight, tipping, min_length, W[n], G[n], h[n], ex0, ex1, u0, u1)
+        degenerate[n] = config_rows(rho[n], pose[n], accel[n], exit_local, attach_local, cable_base, base_c,
+                                    tipping, min_length, W[n], G[n], h[n], ex0, ex1, u0, u1)
     return W, G, h, degenerate
+
+
+@numba.njit(cache=True)
+def base_row_index(base_c, j, r):  # pragma: no cover - compiled
+    """Index in G of the r-th base-equilibrium row of base j (r = 0, 1 tipping; 2, 3 sliding)."""
+    if r < 2:
+        return 2 * j + r
+    k = 2 * base_c.shape[0]
+    for i in range(j):
+        if base_c[i, BC_MU] > 0.0:
+            k += 2
+    return k + r - 2
 
 
 
@@ -196,12 +244,13 @@ def _inputs_ok(rho, pose, rws, position_limit, vector_limit):  # pragma: no cove
 
 
 @numba.njit(cache=True)
-def _tension_vertices_one(G, h, tau_min, tau_max, cable_base, p, tipping, combos, n_combos):  # pragma: no cover
+def _tension_vertices_one(G, h, tau_min, tau_max, cable_base, base_c, tipping, combos, n_combos):  # pragma: no cover
     """``aws._tension_vertices`` for a batch of one: vertices (1, V, q) and mask (1, V), the
     product of the per-base polygons in the same order (true candidates first, as ``_compact``).
 
     combos (p, M, k) padded row sets of each base's block, n_combos (p,) how many are used."""
     q = tau_min.shape[0]
+    p = base_c.shape[0]
     verts = np.zeros((1, 1, q))
     mask = np.ones((1, 1), np.bool_)
     for j in range(p):
@@ -215,7 +264,9 @@ def _tension_vertices_one(G, h, tau_min, tau_max, cable_base, p, tipping, combos
             if cable_base[i] == j:
                 cab[nc] = i
                 nc += 1
-        nt = 2 if tipping else 0
+        nt = 0
+        if tipping:
+            nt = 4 if base_c[j, BC_MU] > 0.0 else 2
         nr = 2 * nc + nt
         C = np.zeros((1, nr, nc))
         d = np.empty((1, nr))
@@ -225,9 +276,9 @@ def _tension_vertices_one(G, h, tau_min, tau_max, cable_base, p, tipping, combos
             C[0, nc + a, a] = -1.0
             d[0, nc + a] = -tau_min[cab[a]]
             for r in range(nt):
-                C[0, 2 * nc + r, a] = G[0, 2 * j + r, cab[a]]
+                C[0, 2 * nc + r, a] = G[0, base_row_index(base_c, j, r), cab[a]]
         for r in range(nt):
-            d[0, 2 * nc + r] = h[0, 2 * j + r]
+            d[0, 2 * nc + r] = h[0, base_row_index(base_c, j, r)]
         M = n_combos[j]
         cmb = np.empty((M, nc), np.int64)
         for t in range(M):
@@ -262,23 +313,26 @@ def _tension_vertices_one(G, h, tau_min, tau_max, cable_base, p, tipping, combos
 
 
 @numba.njit(cache=True)
-def margin_one(rho, pose, rws, exit_local, attach_local, cable_base, contact_x, cog_x, weight, tau_min, tau_max,
+def margin_one(rho, pose, accel, rws, exit_local, attach_local, cable_base, base_c, tau_min, tau_max,
                tipping, min_length, singular_tol, snap_rel, position_limit, vector_limit, allowed, pairs, combos,
                n_combos):  # pragma: no cover - compiled
     """``aws.capacity_margin`` at one configuration: (mu, status), status BAD_INPUT (mu NaN) for an
     input outside the accepted range.
 
-    rho (p,) m, pose (3,), rws (V, 3) N / N m; the robot constants as for ``tension_rows``;
+    rho (p,) m, pose (3,), accel (p,) m/s^2, rws (V, 3) N / N m; the robot constants as for ``tension_rows``;
     tau_min, tau_max (4,) N; allowed, pairs as ``aws._pair_block_mask``, ``aws._fm_pairs`` for
     this row count; combos, n_combos as for ``_tension_vertices_one``. The same kernels as the
     batched path on a batch of one, in the same order: the results are bit-identical.
     """
     if not _inputs_ok(rho, pose, rws, position_limit, vector_limit):
         return np.nan, BAD_INPUT
+    for j in range(accel.shape[0]):
+        if not abs(accel[j]) <= ACCEL_LIMIT:
+            return np.nan, BAD_INPUT
     q = tau_min.shape[0]
     p = rho.shape[0]
-    W, G, h, degenerate = tension_rows(rho.reshape((1, p)), pose.reshape((1, 3)), exit_local, attach_local,
-                                       cable_base, contact_x, cog_x, weight, tipping, min_length)
+    W, G, h, degenerate = tension_rows(rho.reshape((1, p)), pose.reshape((1, 3)), accel.reshape((1, p)),
+                                       exit_local, attach_local, cable_base, base_c, tipping, min_length)
     tmin, tmax = tau_min.reshape((1, q)), tau_max.reshape((1, q))
     A, b, d, singular, K = lifted_rows(W, G, h, tmin, tmax, singular_tol)
     if degenerate[0]:
@@ -294,7 +348,7 @@ def margin_one(rho, pose, rws, exit_local, attach_local, cable_base, contact_x, 
     if not mu <= 1e-9 * scale:
         return mu, _OK
     # The exact exterior pass (aws._exact_margin on a batch of one).
-    tv, tmask = _tension_vertices_one(G, h, tau_min, tau_max, cable_base, p, tipping, combos, n_combos)
+    tv, tmask = _tension_vertices_one(G, h, tau_min, tau_max, cable_base, base_c, tipping, combos, n_combos)
     ext, fixed = _polytope_kernels.tension_extents(tv, tmask, snap_rel)
     full = _polytope_kernels.full_dimensional(tv, tmask, W, fixed)[0]
     t = G.shape[1]

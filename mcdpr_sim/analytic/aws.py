@@ -55,7 +55,7 @@ from functools import cached_property, lru_cache
 
 import numpy as np
 
-from mcdpr_sim.analytic import _polytope_kernels, _tension_set_kernels, geometry, inputs
+from mcdpr_sim.analytic import _polytope_kernels, _tension_set_kernels, geometry, inputs, statics
 from mcdpr_sim.analytic.geometry import MIN_CABLE_LENGTH, TAU_LIMIT, VECTOR_LIMIT
 from mcdpr_sim.analytic.polytope import (
     HalfSpaces,
@@ -154,25 +154,38 @@ def check_tension_limits(robot: Robot) -> None:
                 f"{mag!r} N, which float64 cannot resolve; set tau_min = tau_max (a fixed tension) or widen the range")
 
 
-def tension_set(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool = True) -> TensionSet:
-    """Tension limits and, when ``tipping``, base equilibrium at configurations (rho, pose).
+def base_constants(robot: Robot) -> np.ndarray:
+    """The kernels' per-base constants (p, 7) (``_tension_set_kernels.BC_*``): contacts, cog,
+    weight N, mass kg, mu_f (0 for a rigidly held base)."""
+    a = robot.arrays
+    return np.ascontiguousarray(np.column_stack([a.contact_x[:, 0], a.contact_x[:, 1], a.cog_local[:, 0],
+                                                 a.cog_local[:, 1], a.base_mass * a.gravity, a.base_mass,
+                                                 np.where(a.slides, a.friction, 0.0)]), dtype=float)
 
-    W and the unit tipping rows come from a compiled loop (``_tension_set_kernels.tension_rows``) that
-    follows ``geometry.cable_geometry`` and ``statics.tipping_halfspaces_from`` step by step
+
+def tension_set(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool = True,
+                base_accel=None) -> TensionSet:
+    """Tension limits and, when ``tipping``, base equilibrium at configurations (rho, pose):
+    the tipping rows and, for friction-held bases, the sliding rows (``statics.base_row_names``),
+    with base accelerations base_accel (..., p) m/s^2 along +x (None: quasi-static).
+
+    W and the unit base rows come from a compiled loop (``_tension_set_kernels.tension_rows``) that
+    follows ``geometry.cable_geometry`` and ``statics.base_halfspaces_from`` step by step
     (tests compare them); a row whose arms all vanish keeps its bare sign test 0 <= h.
-    Raises AnalyticInputError for bad rho / pose and for tension limits outside
+    Raises AnalyticInputError for bad rho / pose / base_accel and for tension limits outside
     ``check_tension_limits``.
     """
     check_tension_limits(robot)
     a = robot.arrays
     q, p = robot.n_cables, robot.n_bases
     rho, pose = geometry.configuration(robot, rho, pose)
-    batch = geometry.batch_shape(("rho", rho, 1), ("pose", pose, 1))
+    acc = statics.base_accelerations(robot, base_accel)
+    batch = geometry.batch_shape(("rho", rho, 1), ("pose", pose, 1), ("base_accel", acc, 1))
     n = int(np.prod(batch))
     flat = lambda x, k: np.ascontiguousarray(np.broadcast_to(x, batch + (k,)).reshape(n, k))  # noqa: E731
     W, G, h, degenerate = _tension_set_kernels.tension_rows(
-        flat(rho, p), flat(pose, 3), a.exit_local, a.attach_local, a.cable_base, a.contact_x, a.cog_local[:, 0].copy(),
-        a.base_mass * a.gravity, bool(tipping), MIN_CABLE_LENGTH)
+        flat(rho, p), flat(pose, 3), flat(acc, p), a.exit_local, a.attach_local, a.cable_base, base_constants(robot),
+        bool(tipping), MIN_CABLE_LENGTH)
     t = G.shape[1]
     return TensionSet(W=W.reshape(batch + (3, q)), tau_min=np.broadcast_to(a.tau_min, batch + (q,)),
                       tau_max=np.broadcast_to(a.tau_max, batch + (q,)), G=G.reshape(batch + (t, q)),
@@ -274,12 +287,13 @@ class _Lifted:
         return _Lifted(f(self.A), f(self.b), f(self.d), self.pairs, f(self.status), self.n_tip, f(self.k))
 
 
-def _lift(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool) -> tuple[TensionSet, _Lifted]:
+def _lift(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool,
+          base_accel=None) -> tuple[TensionSet, _Lifted]:
     q = robot.n_cables
     if q != 4:
         raise ValueError(f"the fast AWS method needs 4 cables (one degree of redundancy), the robot has "
                          f"{q}; use mcdpr_sim.projection.aws_generic_one")
-    ts = tension_set(robot, rho, pose, tipping)
+    ts = tension_set(robot, rho, pose, tipping, base_accel)
     batch = ts.degenerate_cable.shape
     n, t = ts.degenerate_cable.size, ts.G.shape[-2]
     flat = lambda x, *tail: np.ascontiguousarray(np.broadcast_to(x, batch + tail).reshape((n,) + tail))  # noqa: E731
@@ -317,12 +331,16 @@ def _pair_margin(lift: _Lifted, rws: np.ndarray) -> np.ndarray:
     return mu.reshape(batch)
 
 
-def aws(robot: Robot, rho: np.ndarray, pose: np.ndarray, *, tipping: bool = True, exact: bool = False) -> AWS:
+def aws(robot: Robot, rho: np.ndarray, pose: np.ndarray, *, tipping: bool = True, exact: bool = False,
+        base_accel=None) -> AWS:
     """AWS half-spaces by the fast method (q = 4). ``exact`` prunes them to facets (slower).
 
-    rho (..., p) m, pose (..., 3); with ``tipping=False`` only the tension limits count.
+    rho (..., p) m, pose (..., 3), base_accel (..., p) m/s^2 (None: quasi-static); with
+    ``tipping=False`` only the tension limits count (no tipping or sliding rows). The
+    half-spaces' normals do not depend on base_accel and their offsets are affine in it
+    (a Fourier-Motzkin offset is a fixed positive combination of two rows' offsets).
     """
-    ts, lift = _lift(robot, rho, pose, tipping)
+    ts, lift = _lift(robot, rho, pose, tipping, base_accel)
     hs = lift.halfspaces()
     status = lift.status.copy()
     status[hs.infeasible & (status == Status.OK)] = Status.EMPTY
@@ -347,10 +365,12 @@ def _tension_vertices(robot: Robot, ts: TensionSet) -> tuple[np.ndarray, np.ndar
     jb = robot.arrays.cable_base
     has_tip = ts.C.shape[-2] > ts.n_box_rows
     B = ts.d.shape[0]
+    base_c = base_constants(robot)
     verts, mask = np.zeros((B, 1, q)), np.ones((B, 1), bool)
     for j in range(robot.n_bases):
         cab = np.flatnonzero(jb == j)
-        rows = list(cab) + list(q + cab) + ([ts.n_box_rows + 2 * j, ts.n_box_rows + 2 * j + 1] if has_tip else [])
+        own = [_tension_set_kernels.base_row_index(base_c, j, r) for r in range(4 if robot.bases[j].slides else 2)]
+        rows = list(cab) + list(q + cab) + ([ts.n_box_rows + r for r in own] if has_tip else [])
         x, ok = _compact(*enumerate_vertices(ts.C[:, rows][:, :, cab], ts.d[:, rows]))
         V, M = verts.shape[1], x.shape[1]
         verts = np.repeat(verts, M, axis=1)
@@ -471,16 +491,18 @@ class _MarginOne:
         q, p = robot.n_cables, robot.n_bases
         c = np.ascontiguousarray
         self.p = p
+        self.zero_accel = np.zeros(p)
+        base_c = base_constants(robot)
         self.head = (c(a.exit_local, dtype=float), c(a.attach_local, dtype=float), c(a.cable_base, dtype=np.int64),
-                     c(a.contact_x, dtype=float), c(a.cog_local[:, 0], dtype=float),
-                     c(a.base_mass * a.gravity, dtype=float), c(a.tau_min, dtype=float), c(a.tau_max, dtype=float))
+                     base_c, c(a.tau_min, dtype=float), c(a.tau_max, dtype=float))
         self.tail = {}
         for tipping in (False, True):
-            t = 2 * p if tipping else 0
+            t = int(_tension_set_kernels.n_base_rows(base_c, tipping))
             blocks = []
             for j in range(p):
                 nc = int((a.cable_base == j).sum())
-                blocks.append(list(combinations(range(2 * nc + (2 if tipping else 0)), nc)))
+                own = (4 if robot.bases[j].slides else 2) if tipping else 0
+                blocks.append(list(combinations(range(2 * nc + own), nc)))
             combos = np.zeros((p, max(len(b) for b in blocks), max(q, 1)), np.int64)
             for j, blk in enumerate(blocks):
                 if blk and blk[0]:
@@ -525,7 +547,7 @@ def _plain(x: np.ndarray) -> np.ndarray:
     return x if x.flags.c_contiguous and x.flags.writeable else np.array(x)
 
 
-def _margin_one(robot: Robot, rho, pose, rws_vertices, tipping: bool) -> Margin | None:
+def _margin_one(robot: Robot, rho, pose, rws_vertices, tipping: bool, base_accel=None) -> Margin | None:
     """``capacity_margin`` at one configuration by one compiled call, or None where it does not
     apply (a batch, other shapes, inputs out of range: the checked path handles them and names
     the error)."""
@@ -536,13 +558,16 @@ def _margin_one(robot: Robot, rho, pose, rws_vertices, tipping: bool) -> Margin 
     rws = _floats(rws_vertices)
     if ctx is None or rws is None or rho.shape != (ctx.p,):
         return None
+    acc = ctx.zero_accel if base_accel is None else _floats(base_accel)
+    if acc is None or acc.shape != (ctx.p,):
+        return None
     if rws.ndim == 1:
         if rws.shape != (3,):
             return None
         rws = rws.reshape(1, 3)
     elif rws.ndim != 2 or rws.shape[1] != 3 or rws.shape[0] == 0:
         return None
-    mu, st = _tension_set_kernels.margin_one(_plain(rho), _plain(pose), _plain(rws), *ctx.head,
+    mu, st = _tension_set_kernels.margin_one(_plain(rho), _plain(pose), _plain(acc), _plain(rws), *ctx.head,
                                              *ctx.tail[bool(tipping)])
     if st < 0:
         return None
@@ -553,19 +578,21 @@ def _margin_one(robot: Robot, rho, pose, rws_vertices, tipping: bool) -> Margin 
 
 
 def capacity_margin(robot: Robot, rho: np.ndarray, pose: np.ndarray, rws_vertices: np.ndarray,
-                    *, tipping: bool = True) -> Margin:
+                    *, tipping: bool = True, base_accel=None) -> Margin:
     """Exact capacity margin mu of RWS vertices (..., V, 3) or one wrench (..., 3) (Eq. 23).
 
     Inside the AWS the Fourier-Motzkin half-spaces give mu directly; the exact
     facet pass runs only on configurations whose margin is not positive. One
     configuration (rho (p,), pose (3,), rws (3,) or (V, 3)) goes through one compiled
     call (``_tension_set_kernels.margin_one``: the same kernels, bit-identical results).
+    base_accel (..., p) m/s^2 along +x (None: quasi-static): the d'Alembert force of each base
+    (``statics`` module doc).
     """
-    res = _margin_one(robot, rho, pose, rws_vertices, tipping)
+    res = _margin_one(robot, rho, pose, rws_vertices, tipping, base_accel)
     if res is not None:
         return res
     rws_vertices = _wrenches(rws_vertices, "rws_vertices")
-    ts, lift = _lift(robot, rho, pose, tipping)
+    ts, lift = _lift(robot, rho, pose, tipping, base_accel)
     batch = lift.status.shape
     rws = vertex_sets(rws_vertices, batch, "rws_vertices")
     mu = np.where(lift.status == Status.OK, _pair_margin(lift, rws), -np.inf)

@@ -6,8 +6,9 @@ hit names the tension-set constraints that are tight there: an AWS facet of the
 fast method is the projection of the face where two constraint rows are tight
 (a Fourier-Motzkin pair) or one row parallel to the kernel. Those rows say what
 the simulator should show at the boundary: a cable at its upper limit
-(saturation), a cable at its lower limit (slack), or a base contact unloading
-(tipping).
+(saturation), a cable at its lower limit (slack), a base contact unloading
+(tipping), or a friction-held base's ground reaction leaving its friction cone
+(sliding, row "<base> slide +x" when the base would slide toward +x).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from mcdpr_sim.analytic import inputs
 from mcdpr_sim.analytic.aws import Status, _fm_pairs, aws, kernel_vector, tension_set
-from mcdpr_sim.analytic.statics import tipping_row_name
+from mcdpr_sim.analytic.statics import base_row_names
 from mcdpr_sim.robot import Robot
 
 
@@ -26,7 +27,7 @@ from mcdpr_sim.robot import Robot
 class RayExit:
     """s_star (dimensionless scale of d; inf if the ray never leaves), the wrench there
     (N, N, N m), the tight constraint names (e.g. ("c11 upper", "mb2 right tipping")),
-    the event kinds they predict ("saturation", "slack", "tipping") and the AWS status."""
+    the event kinds they predict ("saturation", "slack", "tipping", "sliding") and the AWS status."""
 
     s_star: float
     wrench: np.ndarray
@@ -39,20 +40,20 @@ def _row_name(robot: Robot, row: int, k: np.ndarray, n_tip: int) -> tuple[str, s
     """Name and kind of a row of the lifted order [box b>=0 (q), tipping (n_tip), box b<=0 (q)]."""
     q = robot.n_cables
     if q <= row < q + n_tip:
-        t = row - q
-        return tipping_row_name(robot.bases[t // 2].name, "left" if t % 2 == 0 else "right"), "tipping"
+        name = base_row_names(robot)[row - q]
+        return name, "sliding" if " slide " in name else "tipping"
     c = row if row < q else row - q - n_tip
     upper = (k[c] >= 0) == (row < q)
     return f"{robot.cables[c].name} {'upper' if upper else 'lower'}", "saturation" if upper else "slack"
 
 
 def ray_exits(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, direction: np.ndarray,
-              *, tipping: bool = True) -> list[RayExit]:
+              *, tipping: bool = True, base_accel=None) -> list[RayExit]:
     """Every AWS facet the ray w0 + s d crosses at s > 0, by increasing s (one configuration).
 
     The first is where the ray leaves the AWS; the runner-up tells how close the ray
     passes to an edge where two facets meet. Empty when the AWS is not OK or the ray
-    never leaves.
+    never leaves. base_accel (p,) m/s^2 (None: quasi-static).
     """
     rho, pose = inputs.configuration(robot, rho, pose)
     w0 = inputs.points(w0, "w0", inputs.WRENCH_UNITS)
@@ -61,14 +62,14 @@ def ray_exits(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, d
         raise inputs.AnalyticInputError(f"ray_exits takes one configuration and one ray: w0 (3,), direction (3,), "
                                         f"rho (p,), pose (3,); got {w0.shape}, {d.shape}, {np.shape(rho)}, "
                                         f"{np.shape(pose)}")
-    A = aws(robot, rho, pose, tipping=tipping, exact=True)
+    A = aws(robot, rho, pose, tipping=tipping, exact=True, base_accel=base_accel)
     if A.status != Status.OK:
         return []
     N, h = A.halfspaces.normals, A.halfspaces.offsets
     nd = N @ d
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.where(np.isfinite(h) & (nd > 1e-12), (h - N @ w0) / nd, np.inf)
-    ts = tension_set(robot, rho, pose, tipping)
+    ts = tension_set(robot, rho, pose, tipping, base_accel)
     k, _ = kernel_vector(ts.W)
     n_tip = ts.G.shape[-2]
     m = 2 * robot.n_cables + n_tip
@@ -85,14 +86,14 @@ def ray_exits(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, d
 
 
 def ray_exit(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, direction: np.ndarray,
-             *, tipping: bool = True) -> RayExit:
+             *, tipping: bool = True, base_accel=None) -> RayExit:
     """Exit of the ray w0 + s d (s >= 0) from the AWS at one configuration (rho (p,), pose (3,)).
 
     s_star = 0 with the AWS status when the AWS is degenerate; inf when the ray never leaves.
     """
-    exits = ray_exits(robot, rho, pose, w0, direction, tipping=tipping)
+    exits = ray_exits(robot, rho, pose, w0, direction, tipping=tipping, base_accel=base_accel)
     if exits:
         return exits[0]
-    status = int(aws(robot, rho, pose, tipping=tipping).status)
+    status = int(aws(robot, rho, pose, tipping=tipping, base_accel=base_accel).status)
     w0 = np.asarray(w0, float).copy()
     return RayExit(0.0 if status != Status.OK else np.inf, w0, (), (), status)

@@ -9,19 +9,19 @@ import math
 import numba
 import numpy as np
 
-from mcdpr_sim.analytic._tension_set_kernels import _det3, config_rows
+from mcdpr_sim.analytic._tension_set_kernels import _det3, config_rows, n_base_rows
 
 
 @numba.njit(cache=True)
-def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, contact_x, cog_x, weight,
+def closed_form_config(rho, pose, accel, w, ref, exit_local, attach_local, cable_base, base_c,
                        tau_min, tau_max, tipping, margin, min_length, singular_tol, parallel_tol, active_tol,
                        feas_tol, combos, combos_box, out):  # pragma: no cover - compiled
     """One 4-cable distribution (``tension.tension_problem`` + ``_closed_form_fast``, and for an
     empty lambda interval ``_closed_form_one``'s tolerant interval and ``fallback``).
 
-    rho (p,), pose (3,), w (3,), ref (4,); robot constants as in ``RobotArrays``
-    (cog_x (p,) = cog_local[:, 0], weight (p,) = base_mass * gravity); tipping: add
-    the 2p unit tipping rows (``aws.tension_set``); margin: the tipping margin
+    rho (p,), pose (3,), accel (p,) base accelerations m/s^2, w (3,), ref (4,); robot constants
+    as in ``RobotArrays``, base_c (p, 7) as ``aws.base_constants``; tipping: add the unit
+    base rows (tipping and sliding, ``aws.tension_set``); margin: the tipping margin
     (``tension.TIPPING_MARGIN``, ``tension._graded``: the largest s <= margin for which
     the rows tightened to G tau <= h - s |h| leave a non-empty interval; used when
     s > 0). Geometry, W, C, d and the
@@ -35,12 +35,12 @@ def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, 
     """
     p = rho.shape[0]
     fin = 0.0
-    for v in (rho, pose, w, ref):
+    for v in (rho, pose, accel, w, ref):
         for i in range(v.shape[0]):
             fin += v[i] * 0.0
     if fin != 0.0:                               # NaN (from a NaN or an inf) somewhere
         return -1, 0.0, 0.0, 0
-    t = 2 * p if tipping else 0
+    t = n_base_rows(base_c, tipping)
     m = 8 + t
     W = np.empty((3, 4))
     ex0 = np.empty(4)
@@ -49,7 +49,7 @@ def closed_form_config(rho, pose, w, ref, exit_local, attach_local, cable_base, 
     u1 = np.empty(4)
     G = np.zeros((t, 4))
     h = np.empty(t)
-    if config_rows(rho, pose, exit_local, attach_local, cable_base, contact_x, cog_x, weight, tipping, min_length,
+    if config_rows(rho, pose, accel, exit_local, attach_local, cable_base, base_c, tipping, min_length,
                    W, G, h, ex0, ex1, u0, u1):
         return -1, 0.0, 0.0, 0
     # Closed form (tension._closed_form_fast): kernel by cofactors, particular solution by Cramer.

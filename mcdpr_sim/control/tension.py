@@ -104,8 +104,8 @@ import numpy as np
 
 from mcdpr_sim.analytic import inputs
 from mcdpr_sim.analytic.aws import SINGULAR_TOL as _SINGULAR_TOL
-from mcdpr_sim.analytic.aws import kernel_vector, tension_set
-from mcdpr_sim.analytic.statics import tipping_row_name
+from mcdpr_sim.analytic.aws import base_constants, kernel_vector, tension_set
+from mcdpr_sim.analytic.statics import base_row_names
 from mcdpr_sim.robot import Robot
 
 #: Constraint violation (N, rows unit-normalised) still counted as feasible; round-off
@@ -183,8 +183,7 @@ def row_names(robot: Robot, mode: Mode = Mode.TIPPING) -> tuple[str, ...]:
     """Names of the constraint rows, in the order of aws.tension_set."""
     names = [f"{c.name} upper" for c in robot.cables] + [f"{c.name} lower" for c in robot.cables]
     if Mode(mode) is Mode.TIPPING:
-        for b in robot.bases:
-            names += [tipping_row_name(b.name, "left"), tipping_row_name(b.name, "right")]
+        names += base_row_names(robot)
     return tuple(names)
 
 
@@ -196,16 +195,19 @@ def _check_margin(tipping_margin) -> float:
 
 
 def tension_problem(robot: Robot, rho: np.ndarray, pose: np.ndarray, mode: Mode = Mode.TIPPING,
-                    tau_ref: np.ndarray | None = None, tipping_margin: float = TIPPING_MARGIN) -> TensionProblem:
+                    tau_ref: np.ndarray | None = None, tipping_margin: float = TIPPING_MARGIN,
+                    base_accel=None) -> TensionProblem:
     """Constraint data at configurations rho (..., p) m, pose (..., 3) (x m, y m, phi rad).
 
     tau_ref (q,) or (..., q) N defaults to the middle of each cable's range.
     tipping_margin (fraction >= 0, TIPPING mode only; 0 = no margin): module doc.
+    base_accel (..., p) m/s^2 along +x (None: quasi-static): the bases' d'Alembert forces in
+    the tipping and sliding rows (``statics`` module doc).
     """
     mode = Mode(mode)
     tipping_margin = _check_margin(tipping_margin)
     rho, pose = inputs.configuration(robot, rho, pose)
-    ts = tension_set(robot, rho, pose, tipping=mode is Mode.TIPPING)
+    ts = tension_set(robot, rho, pose, tipping=mode is Mode.TIPPING, base_accel=base_accel)
     a = robot.arrays
     ref = 0.5 * (a.tau_min + a.tau_max) if tau_ref is None else np.asarray(tau_ref, float)
     if ref.shape[-1:] != (robot.n_cables,):
@@ -786,9 +788,9 @@ class FastDistributor:
         self._m = len(self.names)
         self._ref = np.ascontiguousarray(0.5 * (a.tau_min + a.tau_max), dtype=float)
         c = np.ascontiguousarray
+        self._zero_accel = np.zeros(self._p)
         self._consts = (c(a.exit_local, dtype=float), c(a.attach_local, dtype=float),
-                        c(a.cable_base, dtype=np.int64), c(a.contact_x, dtype=float),
-                        c(a.cog_local[:, 0], dtype=float), c(a.base_mass * a.gravity, dtype=float),
+                        c(a.cable_base, dtype=np.int64), base_constants(robot),
                         c(a.tau_min, dtype=float), c(a.tau_max, dtype=float), self.mode is Mode.TIPPING,
                         float(self.tipping_margin), float(MIN_CABLE_LENGTH), float(_SINGULAR_TOL), float(PARALLEL_TOL), float(ACTIVE_TOL),
                         float(FEAS_TOL), _vertex_combos(self._m, 4), _vertex_combos(8, 4))
@@ -800,21 +802,23 @@ class FastDistributor:
             act = self._active[mask] = tuple(n for i, n in enumerate(self.names) if mask >> i & 1)
         return act
 
-    def __call__(self, rho, pose, w, tau_ref=None) -> TensionSolution:
+    def __call__(self, rho, pose, w, tau_ref=None, base_accel=None) -> TensionSolution:
         try:
             rho_, pose_, w_ = np.asarray(rho, float), np.asarray(pose, float), np.asarray(w, float)
             ref = self._ref if tau_ref is None else np.asarray(tau_ref, float)
+            acc = self._zero_accel if base_accel is None else np.asarray(base_accel, float)
         except (TypeError, ValueError):              # the numpy path says what is wrong
-            return solve_closed_form(self._problem(rho, pose, tau_ref), w)
+            return solve_closed_form(self._problem(rho, pose, tau_ref, base_accel), w)
         rho, pose, w = rho_, pose_, w_
         # NaN/inf go to the numpy path, which names the argument.
         if (rho.shape == (self._p,) and pose.shape == (3,) and w.shape == (3,) and ref.shape == (4,)
-                and all(map(math.isfinite, rho.tolist() + pose.tolist() + w.tolist()))):
+                and acc.shape == (self._p,)
+                and all(map(math.isfinite, rho.tolist() + pose.tolist() + w.tolist() + acc.tolist()))):
             out = np.empty(7 + self._m)
             # Writable copies: the kernel types its inputs together, and a read-only view (a
             # broadcast row, say) would not match the others.
-            st, res, viol, mask = self._kernel(np.array(rho), np.array(pose), np.array(w), np.array(ref),
-                                               *self._consts, out)
+            st, res, viol, mask = self._kernel(np.array(rho), np.array(pose), np.array(acc), np.array(w),
+                                               np.array(ref), *self._consts, out)
             if st >= 0:
                 # = TensionSolution(status=..., ...), without the frozen dataclass's per-field setattr.
                 sol = object.__new__(TensionSolution)
@@ -822,10 +826,10 @@ class FastDistributor:
                                     violation=viol, slack=out[7:], active=self._names_of(mask),
                                     solver="closed_form")
                 return sol
-        return solve_closed_form(self._problem(rho, pose, tau_ref), w)
+        return solve_closed_form(self._problem(rho, pose, tau_ref, base_accel), w)
 
-    def _problem(self, rho, pose, tau_ref) -> TensionProblem:
-        return tension_problem(self.robot, rho, pose, self.mode, tau_ref, self.tipping_margin)
+    def _problem(self, rho, pose, tau_ref, base_accel=None) -> TensionProblem:
+        return tension_problem(self.robot, rho, pose, self.mode, tau_ref, self.tipping_margin, base_accel)
 
 
 _FAST: dict = {}
@@ -845,8 +849,9 @@ def fast_distributor(robot: Robot, mode: Mode = Mode.TIPPING,
 
 def distribute(robot: Robot, rho: np.ndarray, pose: np.ndarray, w: np.ndarray, *, mode: Mode = Mode.TIPPING,
                solver: str = "closed_form", tau_ref: np.ndarray | None = None,
-               tipping_margin: float = TIPPING_MARGIN) -> TensionSolution | TensionBatch:
-    """Tensions for wrench w (..., 3) at (rho (..., p), pose (..., 3)); see the module doc.
+               tipping_margin: float = TIPPING_MARGIN, base_accel=None) -> TensionSolution | TensionBatch:
+    """Tensions for wrench w (..., 3) at (rho (..., p), pose (..., 3)) and base accelerations
+    base_accel (..., p) m/s^2 (None: quasi-static); see the module doc.
 
     solver : "closed_form" (q = 4 only) or "qp". One configuration of a 4-cable robot
     takes the compiled path (``FastDistributor``, same result). tipping_margin: fraction
@@ -855,6 +860,7 @@ def distribute(robot: Robot, rho: np.ndarray, pose: np.ndarray, w: np.ndarray, *
     solvers = {"closed_form": solve_closed_form, "qp": solve_qp}
     if solver not in solvers:
         raise ValueError(f"unknown solver {solver!r}; use one of {sorted(solvers)}")
-    if solver == "closed_form" and robot.n_cables == 4 and np.ndim(rho) == 1 and np.ndim(pose) == 1:
-        return fast_distributor(robot, mode, tipping_margin)(rho, pose, w, tau_ref)
-    return solvers[solver](tension_problem(robot, rho, pose, mode, tau_ref, tipping_margin), w)
+    if (solver == "closed_form" and robot.n_cables == 4 and np.ndim(rho) == 1 and np.ndim(pose) == 1
+            and (base_accel is None or np.ndim(base_accel) == 1)):
+        return fast_distributor(robot, mode, tipping_margin)(rho, pose, w, tau_ref, base_accel)
+    return solvers[solver](tension_problem(robot, rho, pose, mode, tau_ref, tipping_margin, base_accel), w)

@@ -429,7 +429,7 @@ def test_compiled_scalar_path_equals_batched_closed_form(name, mode, margin):
             same = np.array([n in one.active for n in prob.names]) == batch.active_mask[i]
             assert (same | near).all(), (i, one.active)
             assert one.solver == "closed_form"
-            st = _kernels.closed_form_config(rho[i], pose[i], w[i], fast._ref if ref is None else ref,
+            st = _kernels.closed_form_config(rho[i], pose[i], fast._zero_accel, w[i], fast._ref if ref is None else ref,
                                              *fast._consts, np.empty(7 + len(prob.names)))[0]
             compiled += st >= 0
             assert st < 0 or st == batch.status[i]                          # it declines the other cases
