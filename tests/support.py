@@ -29,6 +29,24 @@ def variant(**changes) -> Robot:
     return robot_from_dict(d, source="variant")
 
 
+def many_cable_robot(q: int, base_mass: float = 8.0, friction: float | None = None) -> Robot:
+    """The default layout with q = 4, 5 or 6 cables: a middle exit (y = 1.4 m) on base 1 (q >= 5)
+    and on base 2 (q = 6) to a middle attachment on its side (+-0.15, 0) m; base masses in kg
+    and, optionally, friction-held bases (mu_f)."""
+    d = copy.deepcopy(default_dict())
+    d["bases"][0]["exits"]["middle"] = [0.35, 1.4]
+    d["bases"][1]["exits"]["middle"] = [-0.35, 1.4]
+    d["platform"]["attachments"].update(mid_left=[-0.15, 0.0], mid_right=[0.15, 0.0])
+    extra = [dict(d["cables"][0], name="c31", base="mb1", exit="middle", attachment="mid_left"),
+             dict(d["cables"][0], name="c32", base="mb2", exit="middle", attachment="mid_right")]
+    d["cables"] += extra[:q - 4]
+    for b in d["bases"]:
+        b["mass"] = base_mass
+        if friction is not None:
+            b["friction"] = friction
+    return robot_from_dict(d, source=f"{q} cables")
+
+
 def sample_configs(rng: np.random.Generator, n: int, phi_max: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
     """rho (n, 2) and pose (n, 3) with the platform between the exits of the default layout."""
     rho2 = rng.uniform(1.6, 4.0, n)

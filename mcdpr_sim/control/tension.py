@@ -56,7 +56,11 @@ Solvers (same problem, same optimum):
   [lo, hi] = [max_{a<0} b/a, min_{a>0} b/a], and lam* = clip(k . (tau_ref - tau0), lo, hi).
   Scalar inputs take a lean fast path (tens of microseconds); a leading batch
   axis is vectorised.
-* ``solve_qp`` (any q): the same QP in cvxpy, solved by Clarabel.
+* ``solve_active_set`` (any q >= 4): the same QP by an exact, compiled active-set
+  enumeration in the (q - 3)-dimensional kernel of W (``_active_set_kernels``; tens of
+  microseconds for q = 6), with the closed form's infeasible fallback.
+* ``solve_qp`` (any q): the same QP in cvxpy, solved by Clarabel (milliseconds; the
+  cross-check).
 
 Infeasible requests (no tau meets W tau = w and C tau <= d) get the **closest
 feasible tensions**, lexicographically:
@@ -743,6 +747,11 @@ def solve_qp(problem: TensionProblem, w: np.ndarray) -> TensionSolution | Tensio
     degen = np.broadcast_to(problem.degenerate, batch).reshape(-1)
     sols = [_qp_one(W[i], C[i], d[i], ref[i], wf[i], bool(degen[i]), problem.names, problem.tipping_margin)
             for i in range(len(d))]
+    return _batch_of(sols, batch, q, m, problem.names, "qp")
+
+
+def _batch_of(sols, batch, q, m, names, solver) -> TensionBatch:
+    """A TensionBatch of per-configuration solutions (flat list) with batch shape ``batch``."""
     return TensionBatch(status=np.array([s.status for s in sols], np.int8).reshape(batch),
                         tau=np.array([s.tau for s in sols]).reshape(batch + (q,)),
                         wrench=np.array([s.wrench for s in sols]).reshape(batch + (3,)),
@@ -750,7 +759,97 @@ def solve_qp(problem: TensionProblem, w: np.ndarray) -> TensionSolution | Tensio
                         violation=np.array([s.violation for s in sols]).reshape(batch),
                         slack=np.array([s.slack for s in sols]).reshape(batch + (m,)),
                         active_mask=np.array([s.slack <= ACTIVE_TOL for s in sols]).reshape(batch + (m,)),
-                        names=problem.names, solver="qp")
+                        names=names, solver=solver)
+
+
+# --------------------------------------------------------------------------- any q, compiled
+
+
+def _block_vertices(C: np.ndarray, d: np.ndarray, q: int) -> np.ndarray:
+    """Vertices (V, q) of {C tau <= d}: rows [upper (q), lower (q), base rows], each base row on
+    its own base's cables. The polytope is the product of one small polytope per block of
+    cables coupled by a row (a base), so their vertices are enumerated per block and combined
+    (C(10, 3) candidates per 3-cable base with tipping and sliding rows, not C(20, 6))."""
+    extra = C[2 * q:]
+    parent = list(range(q))                      # union-find of the cables a row couples
+    def root(i):
+        while parent[i] != i:
+            i = parent[i]
+        return i
+    for row in extra:
+        nz = np.flatnonzero(row != 0.0)
+        for j in nz[1:]:
+            parent[root(j)] = root(nz[0])
+    V = np.zeros((1, q))
+    for r0 in sorted({root(i) for i in range(q)}):
+        cab = np.array([i for i in range(q) if root(i) == r0])
+        rows = [i for i, row in enumerate(extra) if np.any(row[cab] != 0.0)]
+        Cb = np.concatenate([C[cab][:, cab], C[q + cab][:, cab], extra[rows][:, cab]])
+        db = np.concatenate([d[cab], d[q + cab], d[2 * q + np.array(rows, int)]])
+        from mcdpr_sim.control import _distribution_kernels
+        Vb = _distribution_kernels.vertices(np.ascontiguousarray(Cb), np.ascontiguousarray(db),
+                                            _vertex_combos(len(db), len(cab)))
+        if len(Vb) == 0:
+            return np.zeros((0, q))
+        out = np.repeat(V, len(Vb), axis=0)
+        out[:, cab] = np.tile(Vb, (len(V), 1))
+        V = out
+    return V
+
+
+def _active_set_one(W, C, d, ref, w, degenerate, names, margin=0.0) -> TensionSolution:
+    """One distribution by the compiled active-set method (``_active_set_kernels``), any q >= 4;
+    the infeasible fallback as the closed form's (compiled Wolfe step, then the projection
+    at the reached wrench); a singular W takes the QP path."""
+    from mcdpr_sim.control import _active_set_kernels, _distribution_kernels
+
+    q, m = W.shape[1], C.shape[0]
+    c = np.ascontiguousarray
+    W, C, d, ref, w = c(W, dtype=float), c(C, dtype=float), c(d, dtype=float), c(ref, dtype=float), c(w, dtype=float)
+    cw = np.abs(d)
+    cw[:2 * q] = 0.0
+    tau = np.empty(q)
+    st = _active_set_kernels.distribute_one(W, C, d, w, ref, cw, float(margin), _SINGULAR_TOL, FEAS_TOL,
+                                            QP_MARGIN_RTOL, QP_MARGIN_SLACK, tau)
+    if st == 2:
+        return _qp_one(W, C, d, ref, w, degenerate, names, margin)
+    if st == 0:
+        return _finish(Status.DEGENERATE_CABLE if degenerate else Status.FEASIBLE, tau, W, C, d, w, names,
+                       "active_set")
+    V = _block_vertices(C, d, q)
+    empty = V.shape[0] == 0
+    if empty:                                    # no tension meets every row: the cable limits only
+        V = _block_vertices(C[:2 * q], d[:2 * q], q)
+    P = V @ W.T - w
+    S, lam = _distribution_kernels.min_norm_point(np.ascontiguousarray(P), 1000)
+    tau = lam @ V[S]
+    rows = 2 * q if empty else m
+    near = np.empty(q)                           # tie-break: nearest tau_ref on the reached wrench
+    # The rows relaxed to hold tau itself (round-off of the Wolfe step), never beyond.
+    d_tie = np.maximum(d[:rows], C[:rows] @ tau)
+    if _active_set_kernels.distribute_one(W, C[:rows].copy(), d_tie, W @ tau, ref, np.zeros(rows),
+                                          0.0, _SINGULAR_TOL, FEAS_TOL, QP_MARGIN_RTOL, QP_MARGIN_SLACK, near) == 0:
+        tau = near
+    return _finish(Status.DEGENERATE_CABLE if degenerate else Status.INFEASIBLE, tau, W, C, d, w, names,
+                   "active_set")
+
+
+def solve_active_set(problem: TensionProblem, w: np.ndarray) -> TensionSolution | TensionBatch:
+    """The distribution by the compiled active-set method, any number of cables q >= 4 (module doc
+    of ``_active_set_kernels``): the QP's optimum to round-off, tens of microseconds per call for
+    q = 6. Shapes as solve_closed_form."""
+    w = _check(problem, w)
+    if problem.batch_shape == ():
+        return _active_set_one(problem.W, problem.C, problem.d, problem.tau_ref, w, bool(problem.degenerate),
+                               problem.names, problem.tipping_margin)
+    batch, q, m = problem.batch_shape, problem.n_cables, problem.d.shape[-1]
+    W = problem.W.reshape(-1, 3, q)
+    C = np.broadcast_to(problem.C, batch + (m, q)).reshape(-1, m, q)
+    d, ref, wf = problem.d.reshape(-1, m), problem.tau_ref.reshape(-1, q), w.reshape(-1, 3)
+    degen = np.broadcast_to(problem.degenerate, batch).reshape(-1)
+    sols = [_active_set_one(W[i], C[i], d[i], ref[i], wf[i], bool(degen[i]), problem.names, problem.tipping_margin)
+            for i in range(len(d))]
+    return _batch_of(sols, batch, q, m, problem.names, "active_set")
 
 
 # --------------------------------------------------------------------------- convenience
@@ -848,16 +947,19 @@ def fast_distributor(robot: Robot, mode: Mode = Mode.TIPPING,
 
 
 def distribute(robot: Robot, rho: np.ndarray, pose: np.ndarray, w: np.ndarray, *, mode: Mode = Mode.TIPPING,
-               solver: str = "closed_form", tau_ref: np.ndarray | None = None,
+               solver: str = "auto", tau_ref: np.ndarray | None = None,
                tipping_margin: float = TIPPING_MARGIN, base_accel=None) -> TensionSolution | TensionBatch:
     """Tensions for wrench w (..., 3) at (rho (..., p), pose (..., 3)) and base accelerations
     base_accel (..., p) m/s^2 (None: quasi-static); see the module doc.
 
-    solver : "closed_form" (q = 4 only) or "qp". One configuration of a 4-cable robot
-    takes the compiled path (``FastDistributor``, same result). tipping_margin: fraction
-    >= 0 (TIPPING mode; 0 = none), module doc "Tipping margin".
+    solver : "auto" (default: "closed_form" for 4 cables, "active_set" otherwise),
+    "closed_form" (q = 4 only), "active_set" (any q, compiled) or "qp" (cvxpy + Clarabel).
+    One configuration of a 4-cable robot takes the compiled path (``FastDistributor``, same
+    result). tipping_margin: fraction >= 0 (TIPPING mode; 0 = none), module doc "Tipping margin".
     """
-    solvers = {"closed_form": solve_closed_form, "qp": solve_qp}
+    if solver == "auto":
+        solver = "closed_form" if robot.n_cables == 4 else "active_set"
+    solvers = {"closed_form": solve_closed_form, "active_set": solve_active_set, "qp": solve_qp}
     if solver not in solvers:
         raise ValueError(f"unknown solver {solver!r}; use one of {sorted(solvers)}")
     if (solver == "closed_form" and robot.n_cables == 4 and np.ndim(rho) == 1 and np.ndim(pose) == 1
