@@ -40,7 +40,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=300, help="requests per robot")
     args = ap.parse_args(argv)
-    print(f"{"robot":<31} {'kind':<11} {'n':>4} {'active set us (p50 / p90)':>27} {'QP us (p50)':>12} "
+    print(f"{'robot':<31} {'kind':<11} {'n':>4} {'active set us (p50 / p90)':>27} {'QP us (p50)':>12} "
           f"{'ratio':>6} {'max |dtau| N':>13}")
     for q, mu in ((4, None), (5, None), (6, None), (6, 0.4)):
         robot = many_cable_robot(q, base_mass=8.0, friction=mu)

@@ -33,7 +33,6 @@ def closed_form_config(rho, pose, accel, w, ref, exit_local, attach_local, cable
     = ``tension._vertex_combos(m, 4)`` / ``_vertex_combos(8, 4)``), or -1 (out undefined) for a non-finite
     input, a zero-length cable or a singular W: the caller then takes the numpy path.
     """
-    p = rho.shape[0]
     fin = 0.0
     for v in (rho, pose, accel, w, ref):
         for i in range(v.shape[0]):
