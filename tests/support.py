@@ -30,15 +30,20 @@ def variant(**changes) -> Robot:
 
 
 def many_cable_robot(q: int, base_mass: float = 8.0, friction: float | None = None) -> Robot:
-    """The default layout with q = 4, 5 or 6 cables: a middle exit (y = 1.4 m) on base 1 (q >= 5)
-    and on base 2 (q = 6) to a middle attachment on its side (+-0.15, 0) m; base masses in kg
-    and, optionally, friction-held bases (mu_f)."""
+    """The default layout with q = 4 .. 8 cables, added in this order: base 1's middle exit
+    (y = 1.4 m) to (-0.15, 0), base 2's to (0.15, 0), base 1's high exit (y = 1.7 m) to
+    (-0.05, 0.1), base 2's to (0.05, 0.1); base masses in kg and, optionally, friction-held
+    bases (mu_f)."""
     d = copy.deepcopy(default_dict())
-    d["bases"][0]["exits"]["middle"] = [0.35, 1.4]
-    d["bases"][1]["exits"]["middle"] = [-0.35, 1.4]
-    d["platform"]["attachments"].update(mid_left=[-0.15, 0.0], mid_right=[0.15, 0.0])
-    extra = [dict(d["cables"][0], name="c31", base="mb1", exit="middle", attachment="mid_left"),
-             dict(d["cables"][0], name="c32", base="mb2", exit="middle", attachment="mid_right")]
+    d["bases"][0]["exits"].update(middle=[0.35, 1.4], high=[0.35, 1.7])
+    d["bases"][1]["exits"].update(middle=[-0.35, 1.4], high=[-0.35, 1.7])
+    d["platform"]["attachments"].update(mid_left=[-0.15, 0.0], mid_right=[0.15, 0.0], top_left=[-0.05, 0.1],
+                                        top_right=[0.05, 0.1])
+    c0 = d["cables"][0]
+    extra = [dict(c0, name="c31", base="mb1", exit="middle", attachment="mid_left"),
+             dict(c0, name="c32", base="mb2", exit="middle", attachment="mid_right"),
+             dict(c0, name="c41", base="mb1", exit="high", attachment="top_left"),
+             dict(c0, name="c42", base="mb2", exit="high", attachment="top_right")]
     d["cables"] += extra[:q - 4]
     for b in d["bases"]:
         b["mass"] = base_mass

@@ -291,8 +291,8 @@ def _lift(robot: Robot, rho: np.ndarray, pose: np.ndarray, tipping: bool,
           base_accel=None) -> tuple[TensionSet, _Lifted]:
     q = robot.n_cables
     if q != 4:
-        raise ValueError(f"the fast AWS method needs 4 cables (one degree of redundancy), the robot has "
-                         f"{q}; use mcdpr_sim.projection.aws_generic_one")
+        raise ValueError(f"the fast AWS half-spaces need 4 cables (one degree of redundancy), the robot has "
+                         f"{q}; capacity_margin takes any q >= 4 (aws_any), aws_generic_one gives the facets")
     ts = tension_set(robot, rho, pose, tipping, base_accel)
     batch = ts.degenerate_cable.shape
     n, t = ts.degenerate_cable.size, ts.G.shape[-2]
@@ -585,9 +585,13 @@ def capacity_margin(robot: Robot, rho: np.ndarray, pose: np.ndarray, rws_vertice
     facet pass runs only on configurations whose margin is not positive. One
     configuration (rho (p,), pose (3,), rws (3,) or (V, 3)) goes through one compiled
     call (``_tension_set_kernels.margin_one``: the same kernels, bit-identical results).
-    base_accel (..., p) m/s^2 along +x (None: quasi-static): the d'Alembert force of each base
+    Other cable counts (q >= 4) take ``aws_any.capacity_margin_any`` (exact, per-base hyperplane
+    shifting). base_accel (..., p) m/s^2 along +x (None: quasi-static): the d'Alembert force of each base
     (``statics`` module doc).
     """
+    if robot.n_cables != 4:                      # more redundancy: hyperplane shifting (aws_any)
+        from mcdpr_sim.analytic.aws_any import capacity_margin_any
+        return capacity_margin_any(robot, rho, pose, rws_vertices, tipping=tipping, base_accel=base_accel)
     res = _margin_one(robot, rho, pose, rws_vertices, tipping, base_accel)
     if res is not None:
         return res

@@ -1,0 +1,100 @@
+"""Capacity margin for any number of cables q >= 4: hyperplane shifting over per-base polytopes.
+
+The AWS is the image W(P) of the tension polytope P = {tau : limits, base rows}. Each base
+row (tipping, sliding) involves only its own base's cables, so P is a product of one small
+polytope P_j per base (``aws._tension_vertices`` uses the same fact). Then, exactly:
+
+* every facet of W(P) is the image of a face of P whose image is 2-D, spanned by the images
+  of two of its edges; an edge of P is an edge of one P_j (the other blocks at a vertex).
+  So the facet normals are among the cross products n = W e_a x W e_b of the images of the
+  blocks' edges (``_shifting_kernels._edge_images``: vertices with their tight rows, an edge
+  being a pair whose common tight rows hold no third vertex), both orientations;
+* the offset of the supporting plane of normal n is the support of P along W^T n, a sum of
+  per-block maxima over the blocks' vertices (hyperplane shifting, generalised from the box
+  of a classic CDPR to tipping and sliding rows);
+* that plane is a facet iff the exposed face (per block, the vertices at the maximum)
+  maps onto a 2-D set: only facets enter mu, so mu is exact inside and outside the AWS, as
+  the fast method's exact pass (mu = min over RWS vertices and facets of h - n . w).
+
+The cost grows with the blocks' edges (tens for 3 cables per base with four base rows), not
+with C(m, q) vertex candidates and a hull as in the generic projection, which stays the
+independent reference (``projection``, tests/analytic/test_aws_any.py, benchmarks/bench_aws_any.py).
+Statuses and values as ``aws``: DEGENERATE_CABLE, SINGULAR (rank W < 3 by SVD, relative
+``aws.SINGULAR_TOL``), EMPTY (a base polytope without vertex), FLAT (edge images spanning
+less than 3-D): mu = -inf, never NaN.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from itertools import combinations
+
+import numpy as np
+
+from mcdpr_sim.analytic import _shifting_kernels, geometry, inputs
+from mcdpr_sim.analytic.aws import SINGULAR_TOL, Margin, Status, tension_set
+from mcdpr_sim.analytic.polytope import vertex_sets
+from mcdpr_sim.robot import Robot
+
+
+def row_blocks(robot: Robot, tipping: bool) -> np.ndarray:
+    """The base (block) of each row of ``aws.tension_set``'s C: a cable's limit rows belong to
+    its base, tipping rows 2j, 2j+1 to base j, then the sliding pairs of the friction-held bases."""
+    jb = robot.arrays.cable_base
+    rows = [jb, jb]
+    if tipping:
+        rows.append(np.repeat(np.arange(robot.n_bases), 2))
+        rows.append(np.repeat(np.flatnonzero(robot.arrays.slides), 2))
+    return np.concatenate(rows).astype(np.int64)
+
+
+@lru_cache(maxsize=64)
+def _block_combos(cable_base: tuple, row_block: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate vertex row sets of each block: every k of its rows (k its cable count), as
+    (p, M, kmax) padded indices into the block's own row list, and the counts (p,)."""
+    p = max(cable_base) + 1
+    blocks = []
+    for j in range(p):
+        k = cable_base.count(j)
+        blocks.append(list(combinations(range(row_block.count(j)), k)))
+    kmax = max(cable_base.count(j) for j in range(p))
+    out = np.zeros((p, max(len(b) for b in blocks), kmax), np.int64)
+    for j, blk in enumerate(blocks):
+        out[j, :len(blk), :len(blk[0])] = blk
+    return out, np.array([len(b) for b in blocks], np.int64)
+
+
+def capacity_margin_any(robot: Robot, rho, pose, rws_vertices, *, tipping: bool = True,
+                        base_accel=None) -> Margin:
+    """Exact capacity margin (...) of RWS vertices (..., V, 3) or wrenches (..., 3) at
+    configurations rho (..., p), pose (..., 3) (module doc); any q >= 4. Shapes and statuses
+    as ``aws.capacity_margin``."""
+    rws = geometry.bounded(inputs.points(rws_vertices, "rws_vertices", inputs.WRENCH_UNITS), "rws_vertices",
+                           geometry.VECTOR_LIMIT, inputs.WRENCH_UNITS)
+    ts = tension_set(robot, rho, pose, tipping, base_accel)
+    batch = ts.degenerate_cable.shape
+    rws = vertex_sets(rws, batch, "rws_vertices")
+    n, q = ts.degenerate_cable.size, robot.n_cables
+    W = np.ascontiguousarray(np.broadcast_to(ts.W, batch + (3, q)).reshape(n, 3, q))
+    C = np.ascontiguousarray(np.broadcast_to(ts.C, batch + ts.C.shape[-2:]).reshape((n,) + ts.C.shape[-2:]))
+    d = np.ascontiguousarray(np.broadcast_to(ts.d, batch + ts.d.shape[-1:]).reshape(n, -1))
+    pts = np.ascontiguousarray(np.broadcast_to(rws, batch + rws.shape[-2:]).reshape((n,) + rws.shape[-2:]))
+    degenerate = ts.degenerate_cable.reshape(n)
+    sv = np.linalg.svd(W, compute_uv=False)
+    singular = ~(sv[:, 2] > SINGULAR_TOL * np.maximum(sv[:, 0], 1e-300))
+    jb = robot.arrays.cable_base.astype(np.int64)
+    blocks = row_blocks(robot, tipping)
+    combos, n_combos = _block_combos(tuple(int(j) for j in jb), tuple(int(b) for b in blocks))
+    mu, status = np.full(n, -np.inf), np.empty(n, np.int8)
+    for i in range(n):
+        if degenerate[i]:
+            status[i] = Status.DEGENERATE_CABLE
+        elif singular[i]:
+            status[i] = Status.SINGULAR
+        else:
+            mu[i], status[i] = _shifting_kernels.margin_one(W[i], C[i], d[i], pts[i], jb, blocks, combos, n_combos,
+                                                            robot.n_bases)
+    return Margin(mu=mu.reshape(batch), status=status.reshape(batch))
+
+
+__all__ = ["capacity_margin_any", "row_blocks"]
