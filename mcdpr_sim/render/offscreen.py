@@ -114,6 +114,10 @@ MAX_PATH_SEGMENTS = 200
 #: Foot-force arrows: length (m) per N of normal force is FOOT_ARROW_M_PER_WEIGHT per base weight.
 FOOT_ARROW_RGBA = (0.2, 0.85, 1.0, 1.0)
 FOOT_ARROW_M_PER_WEIGHT = 1.0
+#: The carried object: a box of PAYLOAD_SIDE_M hung PAYLOAD_DROP_M below the platform's centre.
+PAYLOAD_RGBA = (0.95, 0.65, 0.15, 1.0)
+PAYLOAD_SIDE_M = 0.12
+PAYLOAD_DROP_M = 0.2
 BANNER_RGBA = (0.85, 0.05, 0.05, 0.9)
 #: Minimum height of the event banner at the bottom of the frame, fraction of the frame height
 #: (it grows by a line per further event).
@@ -196,7 +200,9 @@ class RenderLog:
     twist margin (NaN shown as n/a); events: sequence of ``OverlayEvent`` or (time s, kind,
     label) tuples; planned_path (K, 2) paper-frame platform xy in m (K may be 0);
     foot_force (T, F) N normal force of each foot in ``model_index(...).foot_geom`` order
-    (F may be 0: no arrows). Arrays are copied and made read-only.
+    (F may be 0: no arrows); payload (T,) kg the object the platform carries (0: none; an
+    object picked during the run is drawn waiting where it is picked up until then). Arrays
+    are copied and made read-only.
     """
 
     time: np.ndarray
@@ -207,6 +213,7 @@ class RenderLog:
     events: tuple[OverlayEvent, ...] = ()
     planned_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     foot_force: np.ndarray | None = None
+    payload: np.ndarray | None = None
 
     def __post_init__(self):
         t = _ro(self.time)
@@ -232,6 +239,12 @@ class RenderLog:
         ff = np.where(np.isfinite(ff), ff, 0.0)
         ff.setflags(write=False)
         object.__setattr__(self, "foot_force", ff)
+        pl = np.zeros(T) if self.payload is None or np.size(self.payload) == 0 else _ro(self.payload)
+        if pl.shape != (T,):
+            raise ValueError(f"RenderLog.payload: expected shape (T,) = ({T},) kg, got {pl.shape}")
+        pl = np.where(np.isfinite(pl) & (pl > 0), pl, 0.0)
+        pl.setflags(write=False)
+        object.__setattr__(self, "payload", pl)
         ev = tuple(e if isinstance(e, OverlayEvent) else
                    OverlayEvent(float(e[0]), str(e[1]), str(e[2]) if len(e) > 2 else "")
                    for e in self.events)
@@ -594,7 +607,7 @@ class _FrameRenderer:
         self.path_segments = [(a, b) for a, b, k in zip(p[:-1], p[1:], keep) if k]
         F = log.foot_force.shape[1] if log.foot_force.shape[1] == len(self.idx.foot_geom) else 0
         self.n_feet = F
-        extra = model.ntendon * (SLACK_DASHES + 2) + robot.n_bases + F + len(p)
+        extra = model.ntendon * (SLACK_DASHES + 2) + robot.n_bases + F + len(p) + 2
         self.scene = mujoco.MjvScene(model, maxgeom=model.ngeom + extra + 64)
         self.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = int(bool(skybox))
         self.opt = mujoco.MjvOption()
@@ -614,6 +627,13 @@ class _FrameRenderer:
         self.weight = np.array([b.mass * robot.gravity for b in robot.bases])
         self.chassis = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{b.name}_chassis") for b in robot.bases]
         self.char_w = np.asarray(self.con.charWidth, float)
+        carried = np.flatnonzero(log.payload > 0)
+        self.pick = int(carried[0]) if carried.size else -1     # first sample carrying the object
+        self.pick_pos = None
+        if self.pick >= 0:
+            self.data.qpos[:] = log.qpos[self.pick]
+            mujoco.mj_kinematics(model, self.data)
+            self.pick_pos = self.data.xpos[self.idx.platform_body].copy()
 
     def _camera_scale(self, cid: int) -> float:
         """m per px at the platform's first position seen from model camera ``cid``."""
@@ -717,6 +737,25 @@ class _FrameRenderer:
                 if gid >= 0:
                     self._label(d.geom_xpos[gid] + [0.0, -0.2, 0.0], f"{b.name} ({b.role})")
 
+    def _draw_payload(self, i, labels: bool):
+        """The object: under the platform while carried, waiting at the pick-up point before."""
+        if self.pick < 0:
+            return
+        if self.log.payload[i] > 0:
+            pos, mass = self.data.xpos[self.idx.platform_body].copy(), float(self.log.payload[i])
+        elif i < self.pick:
+            pos, mass = self.pick_pos.copy(), float(self.log.payload[self.pick])
+        else:
+            return                                         # placed and released: gone from the scene
+        pos[2] -= PAYLOAD_DROP_M
+        g = self._new_geom(mujoco.mjtGeom.mjGEOM_BOX, PAYLOAD_RGBA)
+        if g is None:
+            return
+        g.size[:] = 0.5 * PAYLOAD_SIDE_M
+        g.pos[:] = pos
+        if labels:
+            self._label(pos + [0.5 * PAYLOAD_SIDE_M + 0.02, -0.1, -0.02], f"object {mass:g} kg")
+
     # ---- overlay
 
     def _text_px(self, text: str) -> float:
@@ -773,6 +812,7 @@ class _FrameRenderer:
         i = self._pose(t)
         self._draw_cables(self.log.tensions[i], self.labels)
         self._draw_bases(i, self.labels)
+        self._draw_payload(i, self.labels)
         self._add_path()
         mujoco.mjr_render(self.rect, self.scene, self.con)
         self._overlay(t, i, self.log.active_events(t, self.hold))
@@ -785,6 +825,7 @@ class _FrameRenderer:
         i = self._pose(t)
         self._draw_cables(self.log.tensions[i], False)
         self._draw_bases(i, False)
+        self._draw_payload(i, False)
         self._add_path()
         scn, flags = self.scene, mujoco.mjtRndFlag
         scn.flags[flags.mjRND_SEGMENT] = scn.flags[flags.mjRND_IDCOLOR] = 1

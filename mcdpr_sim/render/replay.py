@@ -3,7 +3,9 @@
 The model is rebuilt from the robot and the run's first configuration, exactly as
 the simulator built it, and the logged MuJoCo qpos is replayed; cables are coloured
 by the logged tensions, the feet carry arrows of their logged normal forces, the overlay
-shows mu / nu at the measured state and the events the run detected. The planned path is
+shows mu / nu at the measured state and the events the run detected; an object the plan picks
+up (the platform mass the simulator logged above the nominal one) is drawn waiting at the
+pick-up point, then carried under the platform. The planned path is
 the plan's platform path: given, else the log's reference pose (``pose_ref``) of a plan run
 (``planned_path_of``).
 """
@@ -20,8 +22,21 @@ from mcdpr_sim.render.offscreen import (FIT_CAMERA, OverlayEvent, RenderLog, Ren
 from mcdpr_sim.robot import Robot
 
 
-def render_log(result_log: dict, events, planned_path: np.ndarray | None = None, stride: int = 1) -> RenderLog:
-    """RenderLog from a simulation log (per-step arrays) and its events, every ``stride`` steps.
+def payload_of(robot: Robot, log: dict) -> np.ndarray | None:
+    """The carried object's mass (T,) kg per step: the platform mass the simulator set
+    (``platform_mass``, a plan's picked object) above the robot's nominal platform; None when
+    the log has no such column or nothing is ever carried."""
+    m = log.get("platform_mass")
+    if m is None or np.ndim(m) != 1 or len(m) != len(log["time"]):
+        return None
+    extra = np.asarray(m, float) - robot.platform.mass
+    return extra if np.any(extra > 1e-9 * robot.platform.mass) else None
+
+
+def render_log(result_log: dict, events, planned_path: np.ndarray | None = None, stride: int = 1,
+               payload: np.ndarray | None = None) -> RenderLog:
+    """RenderLog from a simulation log (per-step arrays) and its events, every ``stride`` steps;
+    payload (T,) kg per step (``payload_of``) or None.
 
     mu / nu are computed every few steps by the simulator; between them the last value holds.
     """
@@ -37,7 +52,8 @@ def render_log(result_log: dict, events, planned_path: np.ndarray | None = None,
     ff = L.get("foot_force")
     ff = None if ff is None or np.ndim(ff) != 2 or len(ff) != len(L["time"]) else np.asarray(ff)[sel]
     return RenderLog(time=t, qpos=L["qpos"][sel], tensions=L["tau"][sel], mu=mu, nu=nu, events=ev,
-                     planned_path=np.zeros((0, 2)) if planned_path is None else planned_path, foot_force=ff)
+                     planned_path=np.zeros((0, 2)) if planned_path is None else planned_path, foot_force=ff,
+                     payload=None if payload is None else np.asarray(payload, float)[sel])
 
 
 #: A reference path shorter than this (m, end to end over the run) is a hold, not a path.
@@ -115,7 +131,7 @@ def render_run(robot: Robot, log: dict, events, out_path: str | Path, *, planned
     model = _model_for(robot, log) if model is None else model
     if isinstance(planned_path, str) and planned_path == "log":
         planned_path = planned_path_of(log)
-    rl = render_log(log, events, planned_path)
+    rl = render_log(log, events, planned_path, payload=payload_of(robot, log))
     res = render_video(robot, model, rl, out_path, camera=camera, backend=backend, progress=progress, fps=fps,
                        width=width, height=height, labels=labels)
     if still is not None:

@@ -426,3 +426,36 @@ def test_parse_size():
     for bad in ("1280", "641x480", "8x8", "axb", "100000x2"):
         with pytest.raises(ValueError, match="size"):
             render.parse_size(bad)
+
+
+#: Where the payload box is drawn, the frame differs from the same frame without it by more than this
+#: (8-bit, summed over RGB; the box is orange on a black or grey background).
+BOX_DIFF = 120.0
+
+
+def test_payload_waits_at_the_pick_point_then_rides_under_the_platform(deployed):
+    """A 1.5 kg object picked at 0.5 s: before, a box where the platform is at 0.5 s; after, a box
+    under the platform wherever it is; a log without payload draws none."""
+    _require("egl")
+    robot, model, log = deployed
+    idx = mjcf.model_index(model, robot)
+    qpos = log.qpos.copy()
+    qpos[:, idx.platform_qpos[0]] += np.linspace(-0.4, 0.4, len(log.time))    # the platform moves right
+    payload = np.where(log.time >= 0.5, 1.5, 0.0)
+    moving = render.RenderLog(log.time, qpos, log.tensions, log.mu, log.nu, payload=payload)
+    bare = render.RenderLog(log.time, qpos, log.tensions, log.mu, log.nu)
+    times = [0.0, 0.5, 1.0]
+    f_pay, _ = render.render_frames(robot, model, moving, times, backend="egl", labels=False)
+    f_bare, _ = render.render_frames(robot, model, bare, times, backend="egl", labels=False)
+
+    def box_columns(a, b):
+        diff = np.abs(a.astype(float) - b.astype(float)).sum(-1) > BOX_DIFF
+        cols = np.flatnonzero(diff.any(axis=0))
+        return (cols.mean(), diff.sum()) if cols.size else (None, 0)
+
+    c = [box_columns(a, b) for a, b in zip(f_pay, f_bare)]
+    assert all(x is not None and n > 100 for x, n in c), c      # a box of some hundred pixels each time
+    assert abs(c[0][0] - c[1][0]) < 3               # waiting at the pick point (the platform at 0.5 s)
+    assert c[2][0] > c[1][0] + 20                   # carried: it moved right with the platform
+    with pytest.raises(ValueError, match="payload"):
+        render.RenderLog(log.time, qpos, log.tensions, log.mu, log.nu, payload=np.zeros(3))
