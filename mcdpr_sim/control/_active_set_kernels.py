@@ -18,8 +18,12 @@ No set passing means the polytope is empty: the caller runs the infeasible fallb
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
+
+from mcdpr_sim.analytic._tension_set_kernels import config_rows, n_base_rows
 
 
 @numba.njit(cache=True)
@@ -250,3 +254,62 @@ def distribute_one(W, C, d, w, ref, cw, margin, singular_tol, feas_tol, margin_r
             acc += N[j, c] * lam[c]
         tau[j] = acc
     return 0
+
+
+@numba.njit(cache=True)
+def distribute_config(rho, pose, accel, w, ref, exit_local, attach_local, cable_base, base_c, tau_min, tau_max,
+                      tipping, margin, min_length, singular_tol, feas_tol, margin_rtol, margin_slack,
+                      out):  # pragma: no cover - compiled
+    """One configuration end to end (``tension.GeneralDistributor``): W and the unit base rows by
+    ``config_rows`` (as ``aws.tension_set``), C = [I; -I; G], d = [tau_max; -tau_min; h], then
+    ``distribute_one``. Writes out = [tau (q), W tau (3), d - C tau (m)] and returns (status,
+    residual |W tau - w|, violation): status 0 feasible, 1 infeasible, 2 singular, -1 a zero-length
+    cable or a non-finite input (1, 2, -1: out undefined, the caller's general path)."""
+    q = exit_local.shape[0]
+    fin = 0.0
+    for v in (rho, pose, accel, w, ref):
+        for i in range(v.shape[0]):
+            fin += v[i] * 0.0
+    if fin != 0.0:
+        return -1, 0.0, 0.0
+    t = n_base_rows(base_c, tipping)
+    m = 2 * q + t
+    W = np.empty((3, q))
+    G = np.zeros((t, q))
+    h = np.empty(t)
+    ex0, ex1, u0, u1 = np.empty(q), np.empty(q), np.empty(q), np.empty(q)
+    if config_rows(rho, pose, accel, exit_local, attach_local, cable_base, base_c, tipping, min_length,
+                   W, G, h, ex0, ex1, u0, u1):
+        return -1, 0.0, 0.0
+    C = np.zeros((m, q))
+    d = np.empty(m)
+    cw = np.zeros(m)
+    for i in range(q):
+        C[i, i] = 1.0
+        C[q + i, i] = -1.0
+        d[i] = tau_max[i]
+        d[q + i] = -tau_min[i]
+    for r in range(t):
+        for i in range(q):
+            C[2 * q + r, i] = G[r, i]
+        d[2 * q + r] = h[r]
+        cw[2 * q + r] = abs(h[r])
+    tau = out[:q]
+    st = distribute_one(W, C, d, w, ref, cw, margin, singular_tol, feas_tol, margin_rtol, margin_slack, tau)
+    if st != 0:
+        return st, 0.0, 0.0
+    res = 0.0
+    for a in range(3):
+        acc = 0.0
+        for i in range(q):
+            acc += W[a, i] * tau[i]
+        out[q + a] = acc
+        res += (acc - w[a]) ** 2
+    viol = 0.0
+    for r in range(m):
+        acc = d[r]
+        for i in range(q):
+            acc -= C[r, i] * tau[i]
+        out[q + 3 + r] = acc
+        viol = max(viol, -acc)
+    return 0, math.sqrt(res), viol

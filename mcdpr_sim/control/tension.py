@@ -931,18 +931,70 @@ class FastDistributor:
         return tension_problem(self.robot, rho, pose, self.mode, tau_ref, self.tipping_margin, base_accel)
 
 
+class GeneralDistributor:
+    """Compiled scalar path of ``distribute`` for any cable count (control loops of robots with
+    more than 4 cables): geometry, W, the unit base rows and the active-set QP in one numba call
+    (``_active_set_kernels.distribute_config``), the same TensionSolution as ``solve_active_set``
+    on ``tension_problem`` (to round-off). Infeasible requests, a singular W, a zero-length
+    cable and odd inputs take that numpy path (its fallback)."""
+
+    def __init__(self, robot: Robot, mode: Mode = Mode.TIPPING, tipping_margin: float = TIPPING_MARGIN):
+        from mcdpr_sim.analytic.geometry import MIN_CABLE_LENGTH
+        from mcdpr_sim.control import _active_set_kernels
+
+        self.robot, self.mode = robot, Mode(mode)
+        self.tipping_margin = _check_margin(tipping_margin) if self.mode is Mode.TIPPING else 0.0
+        a = robot.arrays
+        self._kernel = _active_set_kernels.distribute_config
+        self._p, self._q = robot.n_bases, robot.n_cables
+        self.names = row_names(robot, self.mode)
+        self._m = len(self.names)
+        self._ref = np.ascontiguousarray(0.5 * (a.tau_min + a.tau_max), dtype=float)
+        self._zero_accel = np.zeros(self._p)
+        c = np.ascontiguousarray
+        self._consts = (c(a.exit_local, dtype=float), c(a.attach_local, dtype=float), c(a.cable_base, dtype=np.int64),
+                        base_constants(robot), c(a.tau_min, dtype=float), c(a.tau_max, dtype=float),
+                        self.mode is Mode.TIPPING, float(self.tipping_margin), float(MIN_CABLE_LENGTH),
+                        float(_SINGULAR_TOL), float(FEAS_TOL), float(QP_MARGIN_RTOL), float(QP_MARGIN_SLACK))
+
+    def __call__(self, rho, pose, w, tau_ref=None, base_accel=None) -> TensionSolution:
+        try:
+            rho_, pose_, w_ = np.array(rho, float), np.array(pose, float), np.array(w, float)
+            ref = self._ref.copy() if tau_ref is None else np.array(tau_ref, float)
+            acc = self._zero_accel.copy() if base_accel is None else np.array(base_accel, float)
+        except (TypeError, ValueError):
+            rho_ = None
+        if (rho_ is not None and rho_.shape == (self._p,) and pose_.shape == (3,) and w_.shape == (3,)
+                and ref.shape == (self._q,) and acc.shape == (self._p,)):
+            out = np.empty(self._q + 3 + self._m)
+            st, res, viol = self._kernel(rho_, pose_, acc, w_, ref, *self._consts, out)
+            if st == 0:
+                q = self._q
+                slack = out[q + 3:]
+                sol = object.__new__(TensionSolution)
+                sol.__dict__.update(status=Status.FEASIBLE, tau=out[:q], wrench=out[q:q + 3], residual=res,
+                                    violation=viol, slack=slack,
+                                    active=tuple(n for n, s in zip(self.names, slack) if s <= ACTIVE_TOL),
+                                    solver="active_set")
+                return sol
+        return solve_active_set(tension_problem(self.robot, rho, pose, self.mode, tau_ref, self.tipping_margin,
+                                                base_accel), w)
+
+
 _FAST: dict = {}
 
 
 def fast_distributor(robot: Robot, mode: Mode = Mode.TIPPING,
-                     tipping_margin: float = TIPPING_MARGIN) -> FastDistributor:
-    """The FastDistributor of (robot, mode, tipping_margin), built once (keyed by the robot's arrays)."""
+                     tipping_margin: float = TIPPING_MARGIN) -> FastDistributor | GeneralDistributor:
+    """The compiled scalar distributor of (robot, mode, tipping_margin), built once: a
+    FastDistributor (closed form) for 4 cables, a GeneralDistributor (active set) otherwise."""
     key = (id(robot), Mode(mode), _check_margin(tipping_margin))
     hit = _FAST.get(key)
     if hit is None or hit[0] is not robot:
         if len(_FAST) > 64:
             _FAST.clear()
-        hit = _FAST[key] = (robot, FastDistributor(robot, mode, tipping_margin))
+        cls = FastDistributor if robot.n_cables == 4 else GeneralDistributor
+        hit = _FAST[key] = (robot, cls(robot, mode, tipping_margin))
     return hit[1]
 
 
@@ -962,7 +1014,7 @@ def distribute(robot: Robot, rho: np.ndarray, pose: np.ndarray, w: np.ndarray, *
     solvers = {"closed_form": solve_closed_form, "active_set": solve_active_set, "qp": solve_qp}
     if solver not in solvers:
         raise ValueError(f"unknown solver {solver!r}; use one of {sorted(solvers)}")
-    if (solver == "closed_form" and robot.n_cables == 4 and np.ndim(rho) == 1 and np.ndim(pose) == 1
-            and (base_accel is None or np.ndim(base_accel) == 1)):
+    one = np.ndim(rho) == 1 and np.ndim(pose) == 1 and (base_accel is None or np.ndim(base_accel) == 1)
+    if one and ((solver == "closed_form" and robot.n_cables == 4) or (solver == "active_set" and robot.n_cables != 4)):
         return fast_distributor(robot, mode, tipping_margin)(rho, pose, w, tau_ref, base_accel)
     return solvers[solver](tension_problem(robot, rho, pose, mode, tau_ref, tipping_margin, base_accel), w)

@@ -53,3 +53,22 @@ def test_default_solver_takes_any_cable_count():
     np.testing.assert_allclose(tension_problem(robot, rho, pose).W @ sol.tau, [0.0, 9.81, 0.0], atol=1e-9)
     one = solve_active_set(tension_problem(robot, rho, pose), np.array([0.0, 9.81, 0.0]))
     np.testing.assert_array_equal(one.tau, sol.tau)
+
+
+@pytest.mark.parametrize("friction", [None, 0.4])
+def test_compiled_scalar_path_equals_the_batched_active_set(friction):
+    from mcdpr_sim.control.tension import GeneralDistributor, fast_distributor
+
+    robot = many_cable_robot(6, base_mass=8.0, friction=friction)
+    assert isinstance(fast_distributor(robot), GeneralDistributor)
+    rng = np.random.default_rng(7)
+    rho, pose = sample_configs(rng, 40)
+    w = sample_wrenches(rng, 40, 0.5)
+    acc = np.stack([np.zeros(40), rng.uniform(-2, 2, 40)], -1)
+    batch = distribute(robot, rho, pose, w, base_accel=acc)
+    for i in range(40):
+        one = distribute(robot, rho[i], pose[i], w[i], base_accel=acc[i])
+        assert one.status == batch.status[i]
+        np.testing.assert_allclose(one.tau, batch.tau[i], atol=1e-9)
+        np.testing.assert_allclose(one.slack, batch.slack[i], atol=1e-9)
+        assert one.active == tuple(n for n, m in zip(batch.names, batch.active_mask[i]) if m)
