@@ -105,21 +105,28 @@ def _edge_images(V, T, W, cab, out, n_out, S):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pragma: no cover - compiled
-    """(mu, status) of one configuration: status 0 OK, 1 EMPTY, 2 SINGULAR (W, checked by the
-    caller's SVD, not here), 4 FLAT. W (3, q), C (m, q) unit rows, d (m,), rws (V, 3),
+def facets_one(W, C, d, cable_base, row_block, combos, n_combos, p):  # pragma: no cover - compiled
+    """The AWS facets of one configuration: unit normals N (F, 3), offsets h (F,) (n . w <= h),
+    the rows tight on the whole face each facet is the image of, R (F, m), and the status: 0 OK,
+    1 EMPTY, 4 FLAT (SINGULAR is the caller's SVD). W (3, q), C (m, q) unit rows, d (m,),
     cable_base (q,), row_block (m,) the block (base) of each row, combos (p, M, kmax) and
-    n_combos (p,) each block's candidate vertex row sets (``aws_any._block_combos``)."""
-    q = W.shape[1]
+    n_combos (p,) each block's candidate vertex row sets (``aws_any._block_combos``).
+    A facet may be listed more than once (from several edge pairs)."""
+    q, m = W.shape[1], C.shape[0]
     S = 0.0                                          # wrench scale, as aws._scale
     for i in range(q):
         ni = math.sqrt(W[0, i] ** 2 + W[1, i] ** 2 + W[2, i] ** 2)
         S = max(S, ni * max(abs(d[i]), abs(d[q + i])))
     S = max(S, 1e-300)
     verts = []
+    tights = []
     cabs = []
+    rowss = []
     n_edges = 0
     E = np.empty((4096, 3))
+    empty_n = np.empty((0, 3))
+    empty_h = np.empty(0)
+    empty_r = np.zeros((0, m), np.bool_)
     for j in range(p):
         nc = 0
         for i in range(q):
@@ -132,21 +139,23 @@ def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pra
                 cab[nc] = i
                 nc += 1
         nr = 0
-        for r in range(C.shape[0]):
+        for r in range(m):
             if row_block[r] == j:
                 nr += 1
         rows = np.empty(nr, np.int64)
         nr = 0
-        for r in range(C.shape[0]):
+        for r in range(m):
             if row_block[r] == j:
                 rows[nr] = r
                 nr += 1
         V, T = _block(C, d, cab, rows, combos[j, :, :nc], n_combos[j], REL_TOL)
         if V.shape[0] == 0:
-            return -np.inf, 1
+            return empty_n, empty_h, empty_r, 1
         n_edges = _edge_images(V, T, W, cab, E, n_edges, S)
         verts.append(V)
+        tights.append(T)
         cabs.append(cab)
+        rowss.append(rows)
     # Full-dimensional image iff the edge images span 3-D.
     full = False
     for a in range(n_edges):
@@ -163,8 +172,12 @@ def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pra
         if full:
             break
     if not full:
-        return -np.inf, 4
-    mu = np.inf
+        return empty_n, empty_h, empty_r, 4
+    cap = max(n_edges * (n_edges - 1), 1)
+    N = np.empty((cap, 3))
+    H = np.empty(cap)
+    R = np.zeros((cap, m), np.bool_)
+    F = 0
     n = np.empty(3)
     ftol = REL_TOL * S
     total = 0
@@ -172,6 +185,7 @@ def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pra
         total += verts[j].shape[0]
     D = np.empty((total, 3))                         # image directions of the exposed face
     cj = np.empty(q)
+    on = np.zeros(total, np.bool_)
     for a in range(n_edges):
         for b in range(a + 1, n_edges):
             n[0] = E[a, 1] * E[b, 2] - E[a, 2] * E[b, 1]
@@ -187,6 +201,7 @@ def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pra
                 # is, per block, the vertices within ftol of the block's maximum.
                 h = 0.0
                 count = 0
+                base = 0
                 for j in range(p):
                     V, cab = verts[j], cabs[j]
                     k = cab.shape[0]
@@ -204,7 +219,8 @@ def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pra
                         val = 0.0
                         for c in range(k):
                             val += V[v, c] * cj[c]
-                        if val < top - ftol:
+                        on[base + v] = val >= top - ftol
+                        if not on[base + v]:
                             continue
                         if first < 0:
                             first = v
@@ -215,6 +231,7 @@ def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pra
                                 acc += W[r, cab[c]] * (V[v, c] - V[first, c])
                             D[count, r] = acc
                         count += 1
+                    base += V.shape[0]
                 # A facet iff those directions span 2-D.
                 ia, best_len = -1, 0.0
                 for e in range(count):
@@ -233,10 +250,37 @@ def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pra
                         break
                 if not facet:
                     continue
-                for v in range(rws.shape[0]):
-                    dist = h - sign * (n[0] * rws[v, 0] + n[1] * rws[v, 1] + n[2] * rws[v, 2])
-                    if dist < mu:
-                        mu = dist
-    if not math.isfinite(mu):
-        return -np.inf, 4
+                for r in range(3):
+                    N[F, r] = sign * n[r]
+                H[F] = h
+                base = 0
+                for j in range(p):                   # rows tight at every vertex of the face
+                    T, rows = tights[j], rowss[j]
+                    for a2 in range(rows.shape[0]):
+                        all_tight = True
+                        for v in range(T.shape[0]):
+                            if on[base + v] and not T[v, a2]:
+                                all_tight = False
+                                break
+                        R[F, rows[a2]] = all_tight
+                    base += T.shape[0]
+                F += 1
+    if F == 0:
+        return empty_n, empty_h, empty_r, 4
+    return N[:F].copy(), H[:F].copy(), R[:F].copy(), 0
+
+
+@numba.njit(cache=True)
+def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pragma: no cover - compiled
+    """(mu, status) of one configuration: min over RWS vertices rws (V, 3) and ``facets_one``'s
+    facets of h - n . w (-inf unless status 0)."""
+    N, H, R, st = facets_one(W, C, d, cable_base, row_block, combos, n_combos, p)
+    if st != 0:
+        return -np.inf, st
+    mu = np.inf
+    for f in range(H.shape[0]):
+        for v in range(rws.shape[0]):
+            dist = H[f] - (N[f, 0] * rws[v, 0] + N[f, 1] * rws[v, 1] + N[f, 2] * rws[v, 2])
+            if dist < mu:
+                mu = dist
     return mu, 0

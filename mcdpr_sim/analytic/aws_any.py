@@ -31,7 +31,7 @@ from itertools import combinations
 
 import numpy as np
 
-from mcdpr_sim.analytic import _shifting_kernels, geometry, inputs
+from mcdpr_sim.analytic import _shifting_kernels, geometry, inputs, statics
 from mcdpr_sim.analytic.aws import SINGULAR_TOL, Margin, Status, tension_set
 from mcdpr_sim.analytic.polytope import vertex_sets
 from mcdpr_sim.robot import Robot
@@ -64,6 +64,44 @@ def _block_combos(cable_base: tuple, row_block: tuple) -> tuple[np.ndarray, np.n
     return out, np.array([len(b) for b in blocks], np.int64)
 
 
+def _prepared(robot: Robot, rho, pose, tipping: bool, base_accel):
+    """Flattened W, C, d, degenerate and singular flags, row blocks and combos of a batch."""
+    ts = tension_set(robot, rho, pose, tipping, base_accel)
+    batch = ts.degenerate_cable.shape
+    n, q = ts.degenerate_cable.size, robot.n_cables
+    W = np.ascontiguousarray(np.broadcast_to(ts.W, batch + (3, q)).reshape(n, 3, q))
+    C = np.ascontiguousarray(np.broadcast_to(ts.C, batch + ts.C.shape[-2:]).reshape((n,) + ts.C.shape[-2:]))
+    d = np.ascontiguousarray(np.broadcast_to(ts.d, batch + ts.d.shape[-1:]).reshape(n, -1))
+    sv = np.linalg.svd(W, compute_uv=False)
+    singular = ~(sv[:, 2] > SINGULAR_TOL * np.maximum(sv[:, 0], 1e-300))
+    jb = robot.arrays.cable_base.astype(np.int64)
+    blocks = row_blocks(robot, tipping)
+    combos, n_combos = _block_combos(tuple(int(j) for j in jb), tuple(int(b) for b in blocks))
+    return batch, W, C, d, ts.degenerate_cable.reshape(n), singular, (jb, blocks, combos, n_combos, robot.n_bases)
+
+
+def row_names(robot: Robot, tipping: bool = True) -> tuple[str, ...]:
+    """Names of ``tension_set``'s rows: "<cable> upper", "<cable> lower", then the base rows."""
+    names = [f"{c.name} upper" for c in robot.cables] + [f"{c.name} lower" for c in robot.cables]
+    return tuple(names + (list(statics.base_row_names(robot)) if tipping else []))
+
+
+def facets_any(robot: Robot, rho, pose, *, tipping: bool = True, base_accel=None):
+    """The AWS facets at one configuration (rho (p,), pose (3,)): unit normals (F, 3), offsets
+    (F,) (n . w <= h inside), for each facet the names of the constraint rows tight on the whole
+    face of the tension polytope it is the image of, and the status (``aws.Status``)."""
+    batch, W, C, d, degenerate, singular, args = _prepared(robot, rho, pose, tipping, base_accel)
+    if batch != ():
+        raise inputs.AnalyticInputError(f"facets_any takes one configuration, rho ({robot.n_bases},) and pose (3,); "
+                                        f"got a batch {batch}")
+    if degenerate[0] or singular[0]:
+        st = Status.DEGENERATE_CABLE if degenerate[0] else Status.SINGULAR
+        return np.zeros((0, 3)), np.zeros(0), [], int(st)
+    N, H, R, st = _shifting_kernels.facets_one(W[0], C[0], d[0], *args)
+    names = row_names(robot, tipping)
+    return N, H, [tuple(names[r] for r in np.flatnonzero(row)) for row in R], int(st)
+
+
 def capacity_margin_any(robot: Robot, rho, pose, rws_vertices, *, tipping: bool = True,
                         base_accel=None) -> Margin:
     """Exact capacity margin (...) of RWS vertices (..., V, 3) or wrenches (..., 3) at
@@ -71,20 +109,10 @@ def capacity_margin_any(robot: Robot, rho, pose, rws_vertices, *, tipping: bool 
     as ``aws.capacity_margin``."""
     rws = geometry.bounded(inputs.points(rws_vertices, "rws_vertices", inputs.WRENCH_UNITS), "rws_vertices",
                            geometry.VECTOR_LIMIT, inputs.WRENCH_UNITS)
-    ts = tension_set(robot, rho, pose, tipping, base_accel)
-    batch = ts.degenerate_cable.shape
+    batch, W, C, d, degenerate, singular, args = _prepared(robot, rho, pose, tipping, base_accel)
     rws = vertex_sets(rws, batch, "rws_vertices")
-    n, q = ts.degenerate_cable.size, robot.n_cables
-    W = np.ascontiguousarray(np.broadcast_to(ts.W, batch + (3, q)).reshape(n, 3, q))
-    C = np.ascontiguousarray(np.broadcast_to(ts.C, batch + ts.C.shape[-2:]).reshape((n,) + ts.C.shape[-2:]))
-    d = np.ascontiguousarray(np.broadcast_to(ts.d, batch + ts.d.shape[-1:]).reshape(n, -1))
+    n = W.shape[0]
     pts = np.ascontiguousarray(np.broadcast_to(rws, batch + rws.shape[-2:]).reshape((n,) + rws.shape[-2:]))
-    degenerate = ts.degenerate_cable.reshape(n)
-    sv = np.linalg.svd(W, compute_uv=False)
-    singular = ~(sv[:, 2] > SINGULAR_TOL * np.maximum(sv[:, 0], 1e-300))
-    jb = robot.arrays.cable_base.astype(np.int64)
-    blocks = row_blocks(robot, tipping)
-    combos, n_combos = _block_combos(tuple(int(j) for j in jb), tuple(int(b) for b in blocks))
     mu, status = np.full(n, -np.inf), np.empty(n, np.int8)
     for i in range(n):
         if degenerate[i]:
@@ -92,9 +120,8 @@ def capacity_margin_any(robot: Robot, rho, pose, rws_vertices, *, tipping: bool 
         elif singular[i]:
             status[i] = Status.SINGULAR
         else:
-            mu[i], status[i] = _shifting_kernels.margin_one(W[i], C[i], d[i], pts[i], jb, blocks, combos, n_combos,
-                                                            robot.n_bases)
+            mu[i], status[i] = _shifting_kernels.margin_one(W[i], C[i], d[i], pts[i], *args)
     return Margin(mu=mu.reshape(batch), status=status.reshape(batch))
 
 
-__all__ = ["capacity_margin_any", "row_blocks"]
+__all__ = ["capacity_margin_any", "facets_any", "row_blocks", "row_names"]

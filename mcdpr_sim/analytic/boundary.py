@@ -62,6 +62,8 @@ def ray_exits(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, d
         raise inputs.AnalyticInputError(f"ray_exits takes one configuration and one ray: w0 (3,), direction (3,), "
                                         f"rho (p,), pose (3,); got {w0.shape}, {d.shape}, {np.shape(rho)}, "
                                         f"{np.shape(pose)}")
+    if robot.n_cables != 4:
+        return _ray_exits_any(robot, rho, pose, w0, d, tipping, base_accel)
     A = aws(robot, rho, pose, tipping=tipping, exact=True, base_accel=base_accel)
     if A.status != Status.OK:
         return []
@@ -82,6 +84,37 @@ def ray_exits(robot: Robot, rho: np.ndarray, pose: np.ndarray, w0: np.ndarray, d
         named = [_row_name(robot, r, k, n_tip) for r in rows]
         out.append(RayExit(float(s[l]), w0 + s[l] * d, tuple(n for n, _ in named), tuple(kd for _, kd in named),
                            int(A.status)))
+    return out
+
+
+def _kind(name: str) -> str:
+    if name.endswith(" upper"):
+        return "saturation"
+    if name.endswith(" lower"):
+        return "slack"
+    return "sliding" if " slide " in name else "tipping"
+
+
+def _ray_exits_any(robot: Robot, rho, pose, w0, d, tipping: bool, base_accel) -> list[RayExit]:
+    """``ray_exits`` for q != 4: the facets of ``aws_any.facets_any`` (each with the rows tight on
+    its whole face), duplicates merged."""
+    from mcdpr_sim.analytic.aws_any import facets_any
+
+    N, h, rows, status = facets_any(robot, rho, pose, tipping=tipping, base_accel=base_accel)
+    if status != Status.OK:
+        return []
+    nd = N @ d
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(nd > 1e-12, (h - N @ w0) / nd, np.inf)
+    out, seen = [], set()
+    for f in np.argsort(s, kind="stable"):
+        if not np.isfinite(s[f]):
+            break
+        key = (round(float(s[f]), 12), rows[f])
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append(RayExit(float(s[f]), w0 + s[f] * d, rows[f], tuple(_kind(n) for n in rows[f]), int(status)))
     return out
 
 

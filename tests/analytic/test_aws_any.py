@@ -92,3 +92,32 @@ def test_degenerate_statuses_never_nan():
     rho_b, pose_b, w_b, _ = _sample(robot, 1, 12)
     m = capacity_margin(robot, rho_b.reshape(3, 4, 2), pose_b.reshape(3, 4, 3), w_b.reshape(3, 4, 3))
     assert m.mu.shape == (3, 4) and not np.isnan(m.mu).any()
+
+
+def test_ray_exits_of_six_cables_match_the_generic_facets_and_the_distribution():
+    from mcdpr_sim.analytic.boundary import ray_exits
+    from mcdpr_sim.analytic.projection import aws_generic_one
+    from mcdpr_sim.control.tension import Status as TStatus
+    from mcdpr_sim.control.tension import distribute
+
+    robot = many_cable_robot(6, base_mass=8.0, friction=0.2)
+    rng = np.random.default_rng(12)
+    rho, pose, _, _ = _sample(robot, 12, 8)
+    w0 = np.array([0.0, 9.81, 0.0])
+    kinds, rays = set(), 0
+    for i in range(8):
+        if not capacity_margin(robot, rho[i], pose[i], w0).mu > 0:     # w0 must start inside
+            continue
+        g = aws_generic_one(robot, rho[i], pose[i])
+        for d in rng.normal(size=(3, 3)):
+            d /= np.linalg.norm(d)
+            ex = ray_exits(robot, rho[i], pose[i], w0, d)[0]
+            nd = g.halfspaces.normals @ d
+            s_ref = np.min(np.where(nd > 1e-12, (g.halfspaces.offsets - g.halfspaces.normals @ w0) / nd, np.inf))
+            assert abs(ex.s_star - s_ref) <= 1e-9 * max(1.0, s_ref)
+            inside = distribute(robot, rho[i], pose[i], w0 + 0.999 * (ex.wrench - w0), tipping_margin=0.0)
+            outside = distribute(robot, rho[i], pose[i], w0 + 1.001 * (ex.wrench - w0), tipping_margin=0.0)
+            assert inside.status == TStatus.FEASIBLE and outside.status == TStatus.INFEASIBLE
+            kinds |= set(ex.kinds)
+            rays += 1
+    assert rays >= 12 and {"slack", "tipping", "sliding"} <= kinds
