@@ -84,7 +84,7 @@ def check_configuration(robot: Robot, rho, pose) -> None:
     A platform outside the region between the bases is *not* refused: the margins there are
     finite and negative (no tension holds it), a meaningful answer, not a degenerate one.
     """
-    from mcdpr_sim.analytic.geometry import MIN_CABLE_LENGTH, cable_geometry   # geometry imports this module
+    from mcdpr_sim.analytic.geometry import MIN_CABLE_LENGTH, cable_geometry  # geometry imports this module
 
     p = robot.n_bases
     rho, pose = configuration(robot, rho, pose)
