@@ -48,6 +48,11 @@ smaller). A narrower window asks the 10 Hz drive for larger accelerations, whose
 inertial moment (applied at the base's centre of gravity, the drive force at ground
 level) rocks the base on its feet. Passive bases hold (their brake is engaged).
 
+A friction-held active base (``mjcf.PhysicsOptions.base_hold``) has a force drive instead of the
+position servo: ``WheelDrive`` (PD on the base with the reference acceleration and the cables'
+pull as feedforward, the force clamped to the robot file's ``drive_force_max``); a friction-held
+passive base has no brake, its feet's friction holds it.
+
 Platform reference (``PoseReference``): quintic Hermite interpolation of the plan's
 per-point pose, velocity and acceleration, i.e. C2 and, for the quintic time law,
 exact (a quintic restricted to a sub-interval is reproduced by its own Hermite data).
@@ -251,10 +256,57 @@ class BaseReference:
         return (np.array([(b - a) / h2 for a, b in zip(Fa, Fb)]),
                 np.array([(b - a) / h2 for a, b in zip(xa, xb)]))
 
+    def _slope_list(self, t: float) -> list[float]:
+        """Slope (p,) m/s of the piecewise-linear interpolant at t (0 outside the samples)."""
+        if t <= self._tl[0] or t >= self._tl[-1]:
+            return [0.0] * len(self._xl[0])
+        return self._sl[bisect.bisect_right(self._tl, t) - 1]
+
+    def acceleration(self, t: float) -> np.ndarray:
+        """rho_ddot (p,) m/s^2 at time t (s): the derivative of ``at``'s speed (piecewise constant:
+        the speed change across the window, over its width)."""
+        h = self.h
+        return np.array([(b - a) / (2 * h) for a, b in zip(self._slope_list(t - h), self._slope_list(t + h))])
+
 
 def drive_command(rho_ref: float, rho_dot_ref: float, kp: float, kv: float) -> float:
     """Position-servo ctrl (m) that follows rho_ref(t) without lag: rho_ref + (kv / kp) rho_dot_ref."""
     return rho_ref + (kv / kp) * rho_dot_ref
+
+
+@dataclass(frozen=True)
+class WheelDrive:
+    """Drive of a friction-held active base on wheels (``mjcf.PhysicsOptions``, base_hold "friction").
+
+    The drive force (N, along +x, at ground level through the wheels) that tracks rho_ref(t):
+
+        F = H_cables + m (a_ref + kv (rho_dot_ref - rho_dot) + kp (rho_ref - rho)),  |F| <= force_max
+
+    H_cables = sum_i tau_i u_x,i (N) over the base's cables, u_i the unit vector from attachment
+    to exit: the horizontal force the ground must give the base to balance its cables at rest, so
+    that with m a_ref it is the base's d'Alembert equilibrium H = m a + sum tau u_x and the PD only
+    corrects errors (no steady error under a constant cable pull). mass kg; kp s^-2 and kv s^-1
+    per unit mass (a critically damped second order at the servo's ``drive_hz``, as the rigid
+    hold's position servo: ``from_options``); force_max N, the robot file's drive_force_max.
+    The wheels' traction limit mu_f N is physics, not the controller's: the simulator applies it.
+    """
+
+    mass: float
+    kp: float
+    kv: float
+    force_max: float = math.inf
+
+    @staticmethod
+    def from_options(mass: float, drive_hz: float, damping_ratio: float, force_max: float) -> "WheelDrive":
+        w = 2.0 * math.pi * drive_hz
+        return WheelDrive(float(mass), w * w, 2.0 * damping_ratio * w, float(force_max))
+
+    def force(self, rho: float, rho_dot: float, rho_ref: float, rho_dot_ref: float, acc_ref: float,
+              cable_pull: float) -> float:
+        """Drive force (N) for the measured rho (m), rho_dot (m/s), the reference rho_ref (m),
+        rho_dot_ref (m/s), acc_ref (m/s^2) and cable_pull = H_cables (N); clamped to force_max."""
+        f = cable_pull + self.mass * (acc_ref + self.kv * (rho_dot_ref - rho_dot) + self.kp * (rho_ref - rho))
+        return min(max(f, -self.force_max), self.force_max)
 
 
 # --------------------------------------------------------------------------- controller

@@ -26,6 +26,10 @@ Model layout (names in ``names.py``, frames in ``frames.py``)
   damping acts on the joint velocity, so to follow rho(t) without lag command
   ``ctrl = rho_ref + (kv / kp) * rho_dot_ref``. Force unlimited: traction limits
   are the controller's business.
+- friction-held bases (``PhysicsOptions.base_hold``, the robot file's ``friction``): a passive
+  base's feet are Coulomb contacts (friction mu_f) and its brake is not engaged; the active base
+  rolls on frictionless feet and ``drive_<base>`` is a force motor (ctrl = drive force in N,
+  ctrlrange +-drive_force_max); the simulator applies its wheels' traction limit.
 - every base: a joint equality ``brake_<base>`` holding ``<base>_x`` at its rho (a
   stiff hold). Engaged from the start on passive bases; on the active base it is a
   parking brake, released at the start (``set_brake`` engages it and moves its hold
@@ -42,7 +46,7 @@ rho_min): reset with the keyframe (``make_data``).
 Public API: ``build_spec``, ``build_model``, ``make_data``, ``model_index`` and the
 name helpers, the MjData readers (``tendon_lengths``, ``wrench_matrix``,
 ``cable_tensions``, ``platform_pose``, ``base_positions``, ``base_tilt``,
-``foot_normal_forces``, ``base_normal_forces``, ``foot_clearance``,
+``foot_normal_forces``, ``foot_contact_forces``, ``base_normal_forces``, ``foot_clearance``,
 ``tipping_moments``), ``set_brake``, ``set_configuration``, ``validate_configuration``,
 ``write_model_files`` and ``regenerate_models`` (``make models`` regenerates models/).
 
@@ -56,9 +60,9 @@ Contact and solver options (``PhysicsOptions``): see its docstring for the
 measured reasons.
 """
 
-from mcdpr_sim.mjcf.build import (DEFAULT_OPTIONS, MIN_MODEL_CABLE_LENGTH, ModelBuildError, PhysicsOptions,
-                                  build_model, build_spec, default_pose, make_data, set_brake,
-                                  set_configuration, validate_configuration)
+from mcdpr_sim.mjcf.build import (BASE_HOLDS, DEFAULT_OPTIONS, MIN_MODEL_CABLE_LENGTH, ModelBuildError,
+                                  PhysicsOptions, base_holds, build_model, build_spec, default_pose, make_data,
+                                  set_brake, set_configuration, validate_configuration)
 from mcdpr_sim.mjcf.files import (MODEL_ROBOTS, MODELS_DIR, REGENERATE, committed_robot, model_differences,
                                   model_files, regenerate_models, robot_xml, scene_xml, write_model_files)
 from mcdpr_sim.mjcf.names import (CAMERAS, FLOOR_GEOM, INITIAL_KEY, PLATFORM_BODY, PLATFORM_JOINTS, ModelIndex,
@@ -66,5 +70,5 @@ from mcdpr_sim.mjcf.names import (CAMERAS, FLOOR_GEOM, INITIAL_KEY, PLATFORM_BOD
                                   drive_actuator_name, exit_site_name, foot_geom_name, model_index, tendon_name,
                                   tension_actuator_name)
 from mcdpr_sim.mjcf.readers import (base_normal_forces, base_positions, base_tilt, cable_tensions,
-                                    foot_clearance, foot_normal_forces, platform_pose, tendon_jacobian,
-                                    tendon_lengths, tipping_moments, wrench_matrix)
+                                    foot_clearance, foot_contact_forces, foot_normal_forces, platform_pose,
+                                    tendon_jacobian, tendon_lengths, tipping_moments, wrench_matrix)

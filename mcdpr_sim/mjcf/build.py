@@ -101,6 +101,33 @@ class PhysicsOptions:
 
     The frictional elliptic set is as accurate; the frictionless one is kept because
     it models wheels (traction from the drive only) and leaves nothing indeterminate.
+
+    Base holds (``base_hold``, ``base_holds``): ``"rigid"`` is the model above (a passive base
+    braked by a stiff joint equality, the active one by a position servo of unlimited force: a
+    base can tip but never slide; the paper's model). ``"friction"`` holds a base with a
+    ``friction`` coefficient mu_f (robot file) by friction only:
+
+    - a passive base stands on locked wheels: its feet are Coulomb contacts (``condim = 3``,
+      friction mu_f; the feet's ``priority`` makes the contact take mu_f, not the max with the
+      floor's) and its brake equality is left inactive (still in the model, ``set_brake``);
+    - the active base rolls on wheels along x: frictionless feet (no sliding friction along x
+      while driven: feet that drag stick-slip and load the feet off by hundreds of per cent,
+      DESIGN.md) and a force motor ``drive_<base>`` on its slide (ctrl = the drive force in N,
+      ctrlrange +-drive_force_max). The wheels' traction limit |F| <= mu_f N, N the measured
+      sum of its foot normal forces, is the simulator's wheel model (``sim.runner``).
+
+    Cone: elliptic with ``impratio = 100`` (measured by ``tests/mjcf/test_friction.py``, mujoco
+    4.0.1, a passive base pulled along x at its hinge by a force ramped at 1 % of mu_f N per
+    second, the slip onset where its speed passes 1e-5 m/s): onset +0.021 % of mu_f N (150 kg,
+    mu_f 0.5) and +0.032 % (20 kg, mu_f 0.2); creep at 90 % of mu_f N 0.6 um in 2 s. The
+    pyramidal cone with impratio 1 creeps 250x more at 97 % of mu_f N (39 um in 0.5 s against
+    0.16 um): impratio is the ratio of the friction rows' impedance to the normal's, so at 1
+    its friction is 100x softer and the base drifts at 8e-5 m/s while it should stick, faster
+    than the slip-onset speed. With impratio 100 a pyramid holds about as well (in this plane
+    the slip is along one of its edges' axes, where it is exact); the elliptic cone is kept
+    because its normal force is one constraint row, which the loop reads directly.
+    ``"auto"`` (default) holds each base by friction when it has mu_f and rigidly otherwise, so
+    robots without friction build exactly as before.
     """
 
     timestep: float = 1e-3
@@ -120,6 +147,7 @@ class PhysicsOptions:
     brake_solimp: tuple[float, ...] = (0.99, 0.999, 0.001, 0.5, 2.0)
     drive_hz: float = 10.0
     drive_damping_ratio: float = 1.0
+    base_hold: str = "auto"
 
     def drive_gains(self, mass: float) -> tuple[float, float]:
         """Position-servo gains (kp N/m, kv N s/m) of a base of ``mass`` kg (6 significant digits)."""
@@ -128,6 +156,30 @@ class PhysicsOptions:
 
 
 DEFAULT_OPTIONS = PhysicsOptions()
+
+#: Values of ``PhysicsOptions.base_hold``: per base by its ``friction``, or every base one way.
+BASE_HOLDS = ("auto", "rigid", "friction")
+
+
+def base_holds(robot: Robot, options: PhysicsOptions = DEFAULT_OPTIONS) -> tuple[str, ...]:
+    """How each base (p,) is held: ``"rigid"`` or ``"friction"`` (``PhysicsOptions`` docstring).
+
+    ``"auto"``: by friction where the base has mu_f (``Base.friction``), rigidly otherwise.
+    ModelBuildError for an unknown option or ``"friction"`` asked of a base without mu_f.
+    """
+    hold = options.base_hold
+    if hold not in BASE_HOLDS:
+        raise _fail("base_hold", f"unknown base hold {hold!r}", f"use one of {', '.join(map(repr, BASE_HOLDS))}")
+    if hold == "rigid":
+        return ("rigid",) * robot.n_bases
+    out = []
+    for j, b in enumerate(robot.bases):
+        if b.friction is None and hold == "friction":
+            raise _fail(f"bases[{j}].friction", f"base {b.name!r} has no friction coefficient but base_hold = "
+                        "'friction' holds every base by friction", "give it 'friction = ...' (mu_f) in the robot "
+                        "file, or use base_hold = 'auto' (rigid where there is none)")
+        out.append("friction" if b.friction is not None else "rigid")
+    return tuple(out)
 
 #: Cables shorter than this (m) at the initial configuration are refused.
 MIN_MODEL_CABLE_LENGTH = 1e-6
@@ -242,7 +294,7 @@ def _visual_geom(body, name, size, pos, rgba):
     return g
 
 
-def _add_base(spec, base, rho, options):
+def _add_base(spec, base, rho, options, hold="rigid"):
     body = spec.worldbody.add_body()
     body.name = base.name
     body.pos = frames.point_to_mj((rho, 0.0))
@@ -274,8 +326,13 @@ def _add_base(spec, base, rho, options):
             frames.point_to_mj((cx, r))
         g.rgba = _FOOT_RGBA
         g.contype, g.conaffinity, g.priority = 1, 0, 1   # feet touch the floor, not each other
-        g.condim = options.foot_condim
-        g.friction = [options.foot_friction, 0.0, 0.0]
+        if hold == "friction" and not base.is_active:    # locked wheels: Coulomb feet (class docstring)
+            g.condim, g.friction = 3, [float(base.friction), 0.0, 0.0]
+        elif hold == "friction":                          # wheels rolling along x: no sliding friction
+            g.condim, g.friction = 1, [0.0, 0.0, 0.0]
+        else:
+            g.condim = options.foot_condim
+            g.friction = [options.foot_friction, 0.0, 0.0]
         g.solref, g.solimp = list(options.foot_solref), list(options.foot_solimp)
         g.mass = 0.0
     for ename, pt in base.exits.items():
@@ -345,7 +402,7 @@ def _add_cables(spec, robot):
         act.ctrlrange = [0.0, c.tau_max]
 
 
-def _add_base_holds(spec, robot, rho, options):
+def _add_base_holds(spec, robot, rho, options, holds):
     for j, b in enumerate(robot.bases):
         eq = spec.add_equality()
         eq.name = brake_equality_name(b.name)
@@ -354,8 +411,20 @@ def _add_base_holds(spec, robot, rho, options):
         eq.name1 = base_joint_names(b.name)[0]
         eq.data[:5] = [0.0, 0.0, 0.0, 0.0, 0.0]   # q - qpos0 = data[0]: held at its initial rho
         eq.solref, eq.solimp = list(options.brake_solref), list(options.brake_solimp)
-        eq.active = not b.is_active               # the active base's parking brake starts released
-        if b.is_active:
+        # The active base's parking brake starts released; a friction-held base has none engaged.
+        eq.active = not b.is_active and holds[j] == "rigid"
+        if b.is_active and holds[j] == "friction":
+            act = spec.add_actuator()
+            act.name = drive_actuator_name(b.name)
+            _set_gains(act, gain=1.0)                 # a force motor: ctrl = drive force (N) along +x
+            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            act.target = base_joint_names(b.name)[0]
+            if math.isfinite(b.drive_force_max):
+                act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                act.ctrlrange = [-b.drive_force_max, b.drive_force_max]
+            else:
+                act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        elif b.is_active:
             kp, kv = options.drive_gains(b.mass)
             act = spec.add_actuator()
             act.name = drive_actuator_name(b.name)
@@ -409,7 +478,7 @@ def _add_scene(spec: mujoco.MjSpec, robot: Robot) -> None:
     cam.name, cam.pos, cam.quat, cam.fovy = "overview", _sig([0.5 * (x0 + x1), -dist, 0.5 * ytop]), quat, 45.0
 
 
-def _add_keyframe(spec, robot, rho, pose, key_tension=None):
+def _add_keyframe(spec, robot, rho, pose, key_tension=None, holds=None):
     key = spec.add_key()
     key.name = INITIAL_KEY
     qpos = []
@@ -418,7 +487,9 @@ def _add_keyframe(spec, robot, rho, pose, key_tension=None):
     qpos += [pose[0], pose[1], pose[2]]
     key.qpos = qpos
     tau = [0.0] * robot.n_cables if key_tension is None else _sig(key_tension)
-    ctrl = list(tau) + [rho[j] for j, b in enumerate(robot.bases) if b.is_active]
+    holds = holds or ("rigid",) * robot.n_bases
+    # The drive's ctrl: the servo's commanded rho (m), or a friction-held base's drive force (N).
+    ctrl = list(tau) + [rho[j] if holds[j] == "rigid" else 0.0 for j, b in enumerate(robot.bases) if b.is_active]
     key.ctrl = ctrl
 
 
@@ -450,19 +521,20 @@ def build_spec(robot: Robot, rho: np.ndarray | None = None, pose: np.ndarray | N
     rho = robot.default_rho() if rho is None else _checked_rho(robot, rho)
     pose = default_pose(robot, rho) if pose is None else np.asarray(pose, float)
     validate_configuration(robot, rho, pose, options)
+    holds = base_holds(robot, options)
     spec = mujoco.MjSpec()
     _configure(spec, robot, options)
     for j, b in enumerate(robot.bases):
-        _add_base(spec, b, float(rho[j]), options)
+        _add_base(spec, b, float(rho[j]), options, holds[j])
     _add_platform(spec, robot, pose)
     _add_cables(spec, robot)
-    _add_base_holds(spec, robot, rho, options)
+    _add_base_holds(spec, robot, rho, options, holds)
     if key_tension is not None:
         key_tension = np.asarray(key_tension, float)
         if key_tension.shape != (robot.n_cables,) or not np.all(np.isfinite(key_tension)):
             raise _fail("key_tension", f"expected {robot.n_cables} finite tensions (N), got {key_tension!r}",
                         f"pass an array of shape ({robot.n_cables},)")
-    _add_keyframe(spec, robot, rho, pose, key_tension)
+    _add_keyframe(spec, robot, rho, pose, key_tension, holds)
     if scene:
         _add_scene(spec, robot)
     return spec

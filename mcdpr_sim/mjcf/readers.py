@@ -114,3 +114,29 @@ def tipping_moments(model: mujoco.MjModel, data: mujoco.MjData, idx: ModelIndex)
         out.append(m)
     return out[0], out[1]
 
+
+
+def foot_contact_forces(model: mujoco.MjModel, data: mujoco.MjData, idx: ModelIndex) -> tuple[np.ndarray, np.ndarray]:
+    """Ground forces on each foot (normal (F,), tangential (F,)) in N, paper frame.
+
+    normal: the floor's push along +y (= ``foot_normal_forces``, 0 when not touching); tangential:
+    its force on the foot along +x (friction; 0 on a frictionless foot). From ``mj_contactForce``
+    rotated out of the contact frame, signed as the force on the foot whichever geom it is.
+    """
+    normal, tangential = np.zeros(len(idx.foot_geom)), np.zeros(len(idx.foot_geom))
+    pos = {int(g): k for k, g in enumerate(idx.foot_geom)}
+    f6 = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        k1, k2 = pos.get(int(c.geom1)), pos.get(int(c.geom2))
+        k = k2 if k2 is not None else k1
+        if k is None or c.efc_address < 0:
+            continue
+        mujoco.mj_contactForce(model, data, i, f6)
+        # Contact-frame force on geom2 (the normal points from geom1 to geom2); frame rows: axes.
+        world = np.asarray(c.frame).reshape(3, 3).T @ f6[:3]
+        if k2 is None:                           # the foot is geom1: it feels the opposite force
+            world = -world
+        normal[k] += f6[0]
+        tangential[k] += world[0]
+    return normal, tangential

@@ -64,6 +64,14 @@ OPTIONAL_ARRAYS: dict[str, tuple[str, str, object]] = {
     "winch_speed_ref": (_FLOAT, "N", "cables"), "winch_torque": (_FLOAT, "N", "cables"),
     "free_length": (_FLOAT, "N", "cables"), "speed_limited": (_BOOL, "N", "cables"),
 }
+#: Arrays of runs with a friction-held base (``sim.runner``, issue 13), checked the same way when
+#: present: applied drive force, traction limit, reference base speed, whether the traction bound,
+#: the feet's tangential ground force.
+FRICTION_ARRAYS: dict[str, tuple[str, str, object]] = {
+    "drive_force": (_FLOAT, "N", "bases"), "traction_limit": (_FLOAT, "N", "bases"),
+    "rho_dot_ref": (_FLOAT, "N", "bases"), "traction_limited": (_BOOL, "N", "bases"),
+    "foot_tangential": (_FLOAT, "N", "feet"),
+}
 
 #: Header keys every log has, with their JSON types.
 HEADER_KEYS = {"schema": str, "schema_version": int, "n_steps": int, "dt": (int, float), "names": dict,
@@ -173,7 +181,7 @@ def _check_arrays(arrays: dict, header: dict, path) -> None:
     names = header["names"]
     M = arrays["margin_step"].shape[0] if arrays["margin_step"].ndim == 1 else -1
     nq = arrays["qpos"].shape[1] if arrays["qpos"].ndim == 2 else -1
-    for key, (kinds, rows, cols) in {**ARRAYS, **OPTIONAL_ARRAYS}.items():
+    for key, (kinds, rows, cols) in {**ARRAYS, **OPTIONAL_ARRAYS, **FRICTION_ARRAYS}.items():
         if key not in arrays:                          # an optional array this log does not have
             continue
         a = arrays[key]
@@ -251,7 +259,8 @@ def read_log(path) -> tuple[dict, dict]:
         if missing:
             raise _fail(path, f"arrays missing: {', '.join(missing)}")
         arrays = {k: _read_entry(zf, infos[f"{k}.npy"], path) for k in ARRAYS}
-        arrays.update({k: _read_entry(zf, infos[f"{k}.npy"], path) for k in OPTIONAL_ARRAYS if f"{k}.npy" in infos})
+        arrays.update({k: _read_entry(zf, infos[f"{k}.npy"], path)
+                       for k in (*OPTIONAL_ARRAYS, *FRICTION_ARRAYS) if f"{k}.npy" in infos})
     _check_arrays(arrays, header, path)
     return header, arrays
 

@@ -26,6 +26,23 @@ Two entry points, one loop (``control`` for the controller, ``events`` for the e
   where the demanded cable speed passes their limit: the simulated counterpart of the twist
   margin nu (ATS, ``analytic.twist_boundary``).
 
+* ``run_base_motion(robot, rho, pose, profile)``: base start/stop (issue 13). The platform is held
+  at pose while the active base follows a ``BaseTrapezoid`` (rest-to-rest, |a| = accel): the
+  simulated side of the dynamic base statics (``validation.base_dynamics``).
+
+Bases (``SimOptions.physics.base_hold``, ``mjcf.base_holds``; default ``"auto"``: by friction where
+the robot file gives a base ``friction``, rigidly otherwise, so robots without friction run exactly
+as before and ``"rigid"`` reproduces the old runs of a friction robot's file):
+
+* rigid: passive bases braked by a stiff joint equality, the active base on its position servo
+  (``control.drive_command``); a base can tip but not slide.
+* friction: a passive base stands on its Coulomb feet, nothing else holds it (its brake is not
+  engaged, not even by ``run_scenario``); the active base rolls on wheels driven by a force
+  (``control.WheelDrive``: PD on rho_ref(t) with the reference acceleration and its cables' pull
+  as feedforward, clamped to drive_force_max) through the wheels' traction limit mu_f N, N its
+  measured foot normal forces of the previous step (``_Wheels``). Sliding is then physics: the
+  ``sliding`` event (``sim.sliding``) comes from the measured base positions.
+
 Cables (``SimOptions.cable_model``, default the robot file's ``cable_model``):
 
 * ``"ideal"``: each cable is a pull-only tendon motor whose force is the commanded tension
@@ -84,6 +101,12 @@ winch_speed_ref (N, q)    rad/s, the drum speeds the reference asks for
 winch_torque    (N, q)    N m, motor torques applied in the step (after the torque limit)
 free_length     (N, q)    m, unstretched exit-attachment cable lengths at t
 speed_limited   (N, q)    bool, the drive cut the torque to hold the speed limit
+friction-held bases only (``names["base_hold"]``):
+drive_force     (N, p)    N, drive force applied along +x (after the traction limit; 0: no drive)
+traction_limit  (N, p)    N, the wheels' traction mu_f N at that step (0: no wheel drive)
+traction_limited (N, p)   bool, the drive asked for more than the traction (wheels spinning)
+rho_dot_ref     (N, p)    m/s, the reference base speeds
+foot_tangential (N, F)    N, the floor's force on each foot along +x (friction)
 ==============  ========  ======================================================
 
 The file is an ``.npz`` (zip, deflate) with a ``header`` entry (UTF-8 JSON: schema,
@@ -115,6 +138,7 @@ from mcdpr_sim.control.controller import (
     Controller,
     ControllerConfig,
     PoseReference,
+    WheelDrive,
     drive_command,
     required_wrench,
 )
@@ -142,6 +166,11 @@ UNITS = {
 #: Units of the elastic model's extra columns (added to the header's units in such runs).
 WINCH_UNITS = {"tau_cmd": "N", "winch_speed": "rad/s", "winch_speed_ref": "rad/s", "winch_torque": "N m",
                "free_length": "m", "speed_limited": "bool"}
+
+
+#: Units of the friction-held bases' extra columns (runs with a base held by friction).
+FRICTION_UNITS = {"drive_force": "N", "traction_limit": "N", "rho_dot_ref": "m/s", "foot_tangential": "N",
+                  "traction_limited": "bool"}
 
 
 #: Base modes of a twist ramp (``run_twist_ramp``): the active base free within its speed bound, or held.
@@ -419,6 +448,54 @@ class TwistRamp:
         return self.t_start + math.sqrt(2.0 * tb * s / a)
 
 
+@dataclass(frozen=True)
+class BaseTrapezoid:
+    """Rest-to-rest trapezoidal speed profile of a base: at rest until t_start, then the speed
+    grows at ``accel`` (m/s^2) to ``speed`` (m/s), holds it, and falls at ``accel`` to rest after
+    ``distance`` (m, signed: the direction of travel); triangular when the distance is too short
+    to reach the speed. ``state(t)`` gives (displacement m, speed m/s, acceleration m/s^2)."""
+
+    distance: float
+    speed: float
+    accel: float
+    t_start: float = 0.2
+
+    def __post_init__(self):
+        if not (math.isfinite(self.distance) and self.speed > 0 and self.accel > 0
+                and math.isfinite(self.speed) and math.isfinite(self.accel) and self.t_start >= 0):
+            raise ValueError(f"BaseTrapezoid: need a finite distance, speed > 0 m/s, accel > 0 m/s^2 and t_start "
+                             f">= 0 s; got {self}")
+
+    @property
+    def phases(self) -> tuple[float, float]:
+        """(acceleration time, cruise time) in s."""
+        D = abs(self.distance)
+        ta = min(self.speed / self.accel, math.sqrt(D / self.accel))
+        return ta, max(D - self.accel * ta * ta, 0.0) / (self.accel * ta) if ta > 0 else 0.0
+
+    @property
+    def t_end(self) -> float:
+        ta, tc = self.phases
+        return self.t_start + 2 * ta + tc
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        sgn = math.copysign(1.0, self.distance)
+        a, (ta, tc) = self.accel, self.phases
+        v = a * ta
+        u = t - self.t_start
+        if u <= 0:
+            return 0.0, 0.0, 0.0
+        if u < ta:
+            return sgn * 0.5 * a * u * u, sgn * a * u, sgn * a
+        x1 = 0.5 * a * ta * ta
+        if u < ta + tc:
+            return sgn * (x1 + v * (u - ta)), sgn * v, 0.0
+        w = u - ta - tc
+        if w < ta:
+            return sgn * (x1 + v * tc + v * w - 0.5 * a * w * w), sgn * (v - a * w), -sgn * a
+        return self.distance, 0.0, 0.0
+
+
 # --------------------------------------------------------------------------- sources (references per step)
 
 
@@ -444,6 +521,10 @@ class PlanReference:
         rho, rho_dot = self.base_ref.at(t)
         return p, v, w, m, inertia, k, rho, rho_dot, None
 
+    def base_acceleration(self, t) -> np.ndarray:
+        """Reference base accelerations (p,) m/s^2 at t (a wheel drive's feedforward)."""
+        return self.base_ref.acceleration(t)
+
 
 class _ScenarioSource:
     point_valid = False
@@ -463,6 +544,41 @@ class _ScenarioSource:
         # External load that the cables must balance: w + m g + f_ext = 0.
         f_ext = self.weight - w
         return self.pose, self.zero, w, self.m, self.I, -1, self.rho, self.zp, f_ext
+
+    def base_acceleration(self, t) -> np.ndarray:
+        return self.zp
+
+
+class BaseMotionReference:
+    """The platform held at rest at pose (its weight the required wrench) while the active base
+    follows ``profile`` (``BaseTrapezoid``) from rho (p,) m; passive bases still."""
+
+    point_valid = False
+
+    def __init__(self, robot: Robot, rho, pose, profile: BaseTrapezoid):
+        j = robot.active_base
+        if j is None:
+            raise ValueError(f"robot {robot.name!r} has no active base to move")
+        self.j, self.profile = j, profile
+        self.rho, self.pose = np.asarray(rho, float), np.asarray(pose, float)
+        self.m, self.I = robot.platform.mass, robot.platform.inertia
+        self.w = np.array([0.0, self.m * robot.gravity, 0.0])
+        self.zero = np.zeros(3)
+        self.acc = self.zero
+
+    def _base(self, t):
+        x, v, a = self.profile.state(t)
+        rho, rho_dot, acc = self.rho.copy(), np.zeros(len(self.rho)), np.zeros(len(self.rho))
+        rho[self.j] += x
+        rho_dot[self.j], acc[self.j] = v, a
+        return rho, rho_dot, acc
+
+    def base_acceleration(self, t) -> np.ndarray:
+        return self._base(t)[2]
+
+    def at(self, t):
+        rho, rho_dot, _ = self._base(t)
+        return self.pose, self.zero, self.w, self.m, self.I, -1, rho, rho_dot, None
 
 
 class TwistRampReference:
@@ -534,6 +650,11 @@ class TwistRampReference:
         rho, rho_dot = self._base(t)
         return rho, self._pose(t), self.ramp.speed(t) * self.d, rho_dot
 
+    def base_acceleration(self, t) -> np.ndarray:
+        """Reference base accelerations (p,) m/s^2 at t: the speed table's slope over the step."""
+        k = min(int(max(t, 0.0) / self.dt), len(self._rho_dot) - 2)
+        return (self._rho_dot[k + 1] - self._rho_dot[k]) / self.dt
+
     def at(self, t):
         rho, rho_dot = self._base(t)
         self.acc = self.ramp.acceleration(t) * self.d
@@ -597,6 +718,7 @@ class _FootForces:
         self.foot_of = {int(g): k for k, g in enumerate(idx.foot_geom)}
         self.F = len(idx.foot_geom)
         self.pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+        self._idx = idx
 
     def __call__(self, data) -> list[float]:
         out = [0.0] * self.F
@@ -623,6 +745,38 @@ class _FootForces:
             out[k] += f
         return out
 
+    def with_tangential(self, model, data) -> tuple[list[float], list[float]]:
+        """(normal (F,), tangential (F,)) N as ``mjcf.foot_contact_forces``: for an elliptic cone or
+        a frictionless contact the contact-frame force is ``efc_force[adr:adr + dim]`` (what
+        mj_contactForce copies), rotated by the contact frame's x column and signed for the foot;
+        a pyramidal cone takes mj_contactForce itself."""
+        if self.pyramidal:
+            n, t = mjcf.foot_contact_forces(model, data, self._idx)
+            return n.tolist(), t.tolist()
+        normal, tangential = [0.0] * self.F, [0.0] * self.F
+        ncon = data.ncon
+        if not ncon:
+            return normal, tangential
+        con = data.contact
+        geom, adr, dim = con.geom.tolist(), con.efc_address.tolist(), con.dim.tolist()
+        frame = con.frame
+        ef = data.efc_force
+        get = self.foot_of.get
+        for i in range(ncon):
+            g1, g2 = geom[i]
+            k2 = get(g2)
+            k = get(g1) if k2 is None else k2
+            a = adr[i]
+            if k is None or a < 0:
+                continue
+            fn = float(ef[a])
+            normal[k] += fn
+            if dim[i] >= 3:
+                fr = frame[i]
+                fx = fn * float(fr[0]) + float(ef[a + 1]) * float(fr[3]) + float(ef[a + 2]) * float(fr[6])
+                tangential[k] += fx if k2 is not None else -fx   # the force on geom2; a geom1 foot feels -f
+        return normal, tangential
+
 
 class _Winches:
     """The elastic model's per-step parts: winch constants, drive, controller, inverse kinematics."""
@@ -641,6 +795,51 @@ class _Winches:
         """Drum angles (rad) and speeds (rad/s), (q,) lists, from one step's qpos / qvel copies."""
         return ([qpos_row.item(a) / r for a, _, r in self._drums],
                 [qvel_row.item(b) / r for _, b, r in self._drums])
+
+
+class _Wheels:
+    """Friction-held active bases' wheel drives (``control.WheelDrive``) and the wheel model.
+
+    Each step: the drive force command (PD on the base, the reference acceleration and the cables'
+    horizontal pull as feedforward, clamped to drive_force_max), then the wheels' traction limit
+    mu_f N (physics of the wheel-ground contact: beyond it the wheels spin and transmit mu_f N in
+    the command's direction), N the base's measured foot normal forces summed, from the previous
+    step (the forces that held it at t - dt: one step of lag, 1 ms against the 10 Hz drive). The
+    cables' pull uses the commanded tensions and MuJoCo's site positions (the directions one step
+    old, as the normal forces). The run's first two steps have no traction: the model starts with
+    the feet just touching the floor (no normal force yet), as a wheel lowered onto the ground.
+    """
+
+    def __init__(self, model, data, robot: Robot, idx, holds, physics):
+        self.drives = []
+        a = robot.arrays
+        for j, b in enumerate(robot.bases):
+            if not (b.is_active and holds[j] == "friction"):
+                continue
+            wd = WheelDrive.from_options(b.mass, physics.drive_hz, physics.drive_damping_ratio, b.drive_force_max)
+            cab = np.flatnonzero(a.cable_base == j)
+            feet = np.flatnonzero(idx.foot_base == j).tolist()
+            self.drives.append((j, int(idx.drive_actuator[j]), wd, float(b.friction), cab.tolist(),
+                                idx.exit_site[cab].tolist(), idx.attach_site[cab].tolist(), feet))
+        self.normal0 = mjcf.foot_contact_forces(model, data, idx)[0]   # at the initial state (make_data)
+
+    def command(self, data, rho, rho_dot, rho_ref, rho_dot_ref, acc_ref, tau, normal, out_force, out_limit,
+                out_limited) -> None:
+        """Set the drives' ctrl (N) and write the applied force, traction limit (N) and whether it bound."""
+        # Python floats: a handful of numbers per step, where numpy's per-call cost would dominate.
+        xpos = data.site_xpos.tolist()
+        tau = np.asarray(tau).tolist()
+        for j, act, wd, mu, cab, ex, att, feet in self.drives:
+            pull = 0.0
+            for i, e, a in zip(cab, ex, att):
+                v = [p - q for p, q in zip(xpos[e], xpos[a])]                 # MuJoCo x is the paper x
+                pull += tau[i] * v[0] / math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            f = wd.force(float(rho[j]), float(rho_dot[j]), float(rho_ref[j]), float(rho_dot_ref[j]),
+                         float(acc_ref[j]), pull)
+            limit = mu * max(sum(normal[k] for k in feet), 0.0)
+            applied = min(max(f, -limit), limit)
+            data.ctrl[act] = applied
+            out_force[j], out_limit[j], out_limited[j] = applied, limit, abs(f) > limit
 
 
 def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_steps: int,
@@ -674,9 +873,18 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
     pq, pv = _index(idx.platform_qpos), _index(idx.platform_dof)
     bx, bv, bt = _index(idx.base_qpos[:, 0]), _index(idx.base_dof[:, 0]), _index(idx.base_qpos[:, 2])
     ten, act = _index(idx.tendon), _index(idx.tension_actuator)
-    drives = [(j, int(a)) for j, a in enumerate(idx.drive_actuator) if a >= 0]
+    holds = mjcf.base_holds(robot, opts.physics)
+    drives = [(j, int(a)) for j, a in enumerate(idx.drive_actuator) if a >= 0 and holds[j] == "rigid"]
     gains = {a: (float(model.actuator_gainprm[a, 0]), float(-model.actuator_biasprm[a, 2])) for _, a in drives}
     drives = [(j, a) + gains[a] for j, a in drives]
+    wheels = _Wheels(model, data, robot, idx, holds, opts.physics) if "friction" in holds else None
+    if wheels is not None:
+        for key, shape in (("drive_force", (p,)), ("traction_limit", (p,)), ("rho_dot_ref", (p,)),
+                           ("foot_tangential", (F,))):
+            L[key] = np.zeros((n_steps,) + shape)
+        L["traction_limited"] = np.zeros((n_steps, p), bool)
+        Ldf, Ltl, Lrdr, Lft, Ltlim = (L[k] for k in ("drive_force", "traction_limit", "rho_dot_ref",
+                                                      "foot_tangential", "traction_limited"))
     body = idx.platform_body
     foot_forces = _FootForces(model, idx)
     if idx.floor_geom < 0:
@@ -741,6 +949,10 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
             torque, speed_ref = wc.torque_lists(sol.tau, lens, ld, theta, omega, ldd)
         for j, a, kp, kv in drives:
             data.ctrl[a] = drive_command(rho_ref[j], rho_dot_ref[j], kp, kv)
+        if wheels is not None:
+            wheels.command(data, rho, vrow[bv], rho_ref, rho_dot_ref, source.base_acceleration(t), sol.tau,
+                           Lff[n - 1] if n else wheels.normal0, Ldf[n], Ltl[n], Ltlim[n])
+            Lrdr[n] = rho_dot_ref
         t_ctrl += perf() - c0
         if f_ext is not None:
             fm, tm = frames.wrench_to_mj(f_ext)
@@ -756,7 +968,10 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
         Lpref[n], Ltref[n], Lrref[n] = p_ref, v_ref, rho_ref
         Ltau[n] = tension_of(data.actuator_force[act])
         Llen[n] = data.ten_length[ten]
-        Lff[n] = foot_forces(data)
+        if wheels is None:
+            Lff[n] = foot_forces(data)
+        else:
+            Lff[n], Lft[n] = foot_forces.with_tangential(model, data)
         Lfc[n] = [geom_distance(model, data, g, fl, 1.0, None) for g, fl in feet]
         Lwff[n], Lwcmd[n], Lwdist[n], Lres[n] = w_ff, w_cmd, sol.wrench, sol.residual
         Lstatus[n] = sol.status
@@ -806,10 +1021,11 @@ def _postprocess(robot: Robot, L: dict, stride: int) -> float:
     return _time.perf_counter() - t0
 
 
-def _names(robot: Robot, idx, mode: Mode, winches: _Winches | None = None) -> dict:
+def _names(robot: Robot, idx, mode: Mode, winches: _Winches | None = None, holds=None) -> dict:
     """Names and per-element constants of the log's columns (``events.detect_events`` reads them);
     with winches also ``cable_model`` and the drums' ``torque_max`` (N m), ``speed_max`` (rad/s),
-    ``drum_radius`` (m)."""
+    ``drum_radius`` (m); with a friction-held base (``holds``) also ``base_hold`` (p,) ("rigid" or
+    "friction"), ``friction`` (p,) mu_f (0: none), ``base_mass`` (p,) kg, ``base_active`` (p,) bool."""
     a = robot.arrays
     out = {"cables": [c.name for c in robot.cables], "bases": [b.name for b in robot.bases],
            "rows": list(row_names(robot, mode)),
@@ -820,6 +1036,9 @@ def _names(robot: Robot, idx, mode: Mode, winches: _Winches | None = None) -> di
     if winches is not None:
         out.update(cable_model="elastic", torque_max=winches.wi.torque_max.tolist(),
                    speed_max=winches.wi.speed_max.tolist(), drum_radius=winches.wi.radius.tolist())
+    if holds is not None and "friction" in holds:
+        out.update(base_hold=list(holds), friction=[b.friction or 0.0 for b in robot.bases],
+                   base_mass=a.base_mass.tolist(), base_active=[b.is_active for b in robot.bases])
     return out
 
 
@@ -867,7 +1086,7 @@ def _run(robot, model, source, n_steps, opts, inputs: dict, kind: str, out, extr
     winches = _Winches(model, robot) if cables == "elastic" else None
     L, stop, timings = _simulate(robot, model, data, idx, controller, source, n_steps, opts, t0, winches)
     timings["postprocess_s"] = _postprocess(robot, L, opts.margin_stride)
-    names = _names(robot, idx, controller.mode, winches)
+    names = _names(robot, idx, controller.mode, winches, mjcf.base_holds(robot, opts.physics))
     dt = float(model.opt.timestep)
     events = detect_events(L, names, dt, opts.thresholds)
     if stop.reason == "instability":
@@ -876,7 +1095,8 @@ def _run(robot, model, source, n_steps, opts, inputs: dict, kind: str, out, extr
     header = {
         "schema": LOG_SCHEMA, "schema_version": LOG_VERSION, "kind": kind, "dt": dt, "t0": t0,
         "n_steps": int(len(L["time"])),
-        "units": UNITS if winches is None else {**UNITS, **WINCH_UNITS}, "names": names,
+        "units": {**UNITS, **(WINCH_UNITS if winches is not None else {}),
+                  **(FRICTION_UNITS if "base_hold" in names else {})}, "names": names,
         "cable_model": cables,
         "inputs": {**inputs, "robot_name": robot.name, "model_sha256": _model_sha(model),
                    "mujoco_version": mujoco.__version__},
@@ -932,9 +1152,12 @@ def run_scenario(robot: Robot, rho, pose, wrench: Callable[[float], np.ndarray],
     model = _build(robot, rho, pose, opts, source, 0.0)
     n_steps = int(round(float(duration) / float(model.opt.timestep)))
 
+    holds = mjcf.base_holds(robot, opts.physics)
+
     def brakes(model, data, idx):
         for j in range(robot.n_bases):
-            mjcf.set_brake(model, data, idx, j, True, float(rho[j]))
+            if holds[j] == "rigid":                   # friction-held bases: friction or their drive hold
+                mjcf.set_brake(model, data, idx, j, True, float(rho[j]))
 
     desc = asdict(wrench) if hasattr(wrench, "__dataclass_fields__") else {"callable": getattr(wrench, "__name__", "?")}
     inputs = {"robot_fingerprint": robot_fingerprint(robot), "rho": rho.tolist(), "pose": pose.tolist(),
@@ -978,11 +1201,48 @@ def run_twist_ramp(robot: Robot, rho, pose, direction, rate: float, *, duration:
     model = _build(robot, rho, pose, options, source, 0.0)
     n_steps = int(round(float(duration) / dt))
 
+    holds = mjcf.base_holds(robot, options.physics)
+
     def brakes(model, data, idx):
         if base == "held":
             for j in range(robot.n_bases):
-                mjcf.set_brake(model, data, idx, j, True, float(rho[j]))
+                if holds[j] == "rigid":               # friction-held bases: friction or their drive hold
+                    mjcf.set_brake(model, data, idx, j, True, float(rho[j]))
 
     inputs = {"robot_fingerprint": robot_fingerprint(robot), "rho": rho.tolist(), "pose": pose.tolist(),
               "twist_ramp": json.loads(json.dumps(asdict(ramp))), "base": base, "base_acc_max": float(base_acc_max)}
     return _run(robot, model, source, n_steps, options, inputs, "twist_ramp", out, brakes)
+
+
+def run_base_motion(robot: Robot, rho, pose, profile: BaseTrapezoid, *, duration: float | None = None,
+                    mode: Mode = Mode.TIPPING, out=None, options: SimOptions = SimOptions()) -> SimResult:
+    """Base start/stop (issue 13): the platform held at pose (3,) while the active base runs
+    ``profile`` from rho (p,) m, for ``duration`` s (default: the profile's end + settle_s).
+
+    Rigidly held passive bases are braked at rho, friction-held ones stand on their feet; the
+    active base follows the profile with its drive (the position servo, or the wheel drive when
+    held by friction). ValueError when the motion leaves the space where the model can be built.
+    """
+    rho = np.asarray(rho, float)
+    pose = np.asarray(pose, float)
+    source = BaseMotionReference(robot, rho, pose, profile)
+    T = profile.t_end + options.settle_s if duration is None else float(duration)
+    r_end = source._base(profile.t_end)[0]
+    try:
+        mjcf.validate_configuration(robot, r_end, pose, options.physics)
+    except mjcf.ModelBuildError as exc:
+        raise ValueError(f"the base motion reaches rho = {r_end.tolist()}, where the model cannot be built "
+                         f"({exc}); shorten it") from None
+    opts = replace(options, controller=replace(options.controller, mode=Mode(mode)))
+    model = _build(robot, rho, pose, opts, source, 0.0)
+    n_steps = int(round(T / float(model.opt.timestep)))
+    holds = mjcf.base_holds(robot, opts.physics)
+
+    def brakes(model, data, idx):
+        for j, b in enumerate(robot.bases):
+            if holds[j] == "rigid" and not b.is_active:
+                mjcf.set_brake(model, data, idx, j, True, float(rho[j]))
+
+    inputs = {"robot_fingerprint": robot_fingerprint(robot), "rho": rho.tolist(), "pose": pose.tolist(),
+              "base_motion": asdict(profile), "mode": Mode(mode).value}
+    return _run(robot, model, source, n_steps, opts, inputs, "base_motion", out, brakes)
