@@ -66,7 +66,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcdpr_sim.control.tension import TIPPING_MARGIN, Mode, TensionSolution, distribute, fast_distributor
+from mcdpr_sim.control.tension import TIPPING_MARGIN, Mode, TensionSolution, fast_distributor
 from mcdpr_sim.robot import Robot
 
 # --------------------------------------------------------------------------- gains
@@ -335,9 +335,10 @@ class Controller:
         self._kp, self._kd = self.kp.tolist(), self.kd.tolist()
         self.tau_ref = None if config.tau_ref is None else np.asarray(config.tau_ref, float)
         self.gravity = float(robot.gravity)
-        # 4 cables: the compiled scalar closed form (same result as distribute, microseconds).
+        # The compiled scalar path (same result as distribute): the closed form for 4 cables, the
+        # active set otherwise (microseconds).
         self.tipping_margin = float(config.tipping_margin)
-        self._fast = fast_distributor(robot, self.mode, self.tipping_margin) if robot.n_cables == 4 else None
+        self._fast = fast_distributor(robot, self.mode, self.tipping_margin)
 
     def wrench(self, pose, twist, pose_ref, twist_ref, w_ff, mass: float, inertia: float) -> np.ndarray:
         """Commanded wrench (3,) = w_ff + diag(m, m, I) (Kp e + Kd e'), e = reference - measured."""
@@ -351,9 +352,7 @@ class Controller:
         a2 = kp[2] * e2 + kd[2] * (vr[2] - v[2])
         return np.array([wf[0] + mass * a0, wf[1] + mass * a1, wf[2] + inertia * a2])
 
-    def tensions(self, rho, pose, w_cmd) -> TensionSolution:
-        """Tensions for w_cmd at the measured configuration; the closest feasible ones if infeasible."""
-        if self._fast is not None:
-            return self._fast(rho, pose, w_cmd, self.tau_ref)
-        return distribute(self.robot, rho, pose, w_cmd, mode=self.mode, tau_ref=self.tau_ref,
-                          tipping_margin=self.tipping_margin)
+    def tensions(self, rho, pose, w_cmd, base_accel=None) -> TensionSolution:
+        """Tensions for w_cmd at the measured configuration and base accelerations base_accel (p,)
+        m/s^2 (None: quasi-static); the closest feasible ones if infeasible."""
+        return self._fast(rho, pose, w_cmd, self.tau_ref, base_accel)

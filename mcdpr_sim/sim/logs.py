@@ -73,6 +73,10 @@ FRICTION_ARRAYS: dict[str, tuple[str, str, object]] = {
     "foot_tangential": (_FLOAT, "N", "feet"),
 }
 
+#: Arrays of newer logs (absent from older ones), checked the same way when present: the platform
+#: mass the simulator set (kg; a plan's picked object added to it), which the videos draw.
+MASS_ARRAYS: dict[str, tuple[str, str, object]] = {"platform_mass": (_FLOAT, "N", None)}
+
 #: Header keys every log has, with their JSON types.
 HEADER_KEYS = {"schema": str, "schema_version": int, "n_steps": int, "dt": (int, float), "names": dict,
                "inputs": dict, "events": list, "stop": dict}
@@ -181,7 +185,7 @@ def _check_arrays(arrays: dict, header: dict, path) -> None:
     names = header["names"]
     M = arrays["margin_step"].shape[0] if arrays["margin_step"].ndim == 1 else -1
     nq = arrays["qpos"].shape[1] if arrays["qpos"].ndim == 2 else -1
-    for key, (kinds, rows, cols) in {**ARRAYS, **OPTIONAL_ARRAYS, **FRICTION_ARRAYS}.items():
+    for key, (kinds, rows, cols) in {**ARRAYS, **OPTIONAL_ARRAYS, **FRICTION_ARRAYS, **MASS_ARRAYS}.items():
         if key not in arrays:                          # an optional array this log does not have
             continue
         a = arrays[key]
@@ -260,7 +264,7 @@ def read_log(path) -> tuple[dict, dict]:
             raise _fail(path, f"arrays missing: {', '.join(missing)}")
         arrays = {k: _read_entry(zf, infos[f"{k}.npy"], path) for k in ARRAYS}
         arrays.update({k: _read_entry(zf, infos[f"{k}.npy"], path)
-                       for k in (*OPTIONAL_ARRAYS, *FRICTION_ARRAYS) if f"{k}.npy" in infos})
+                       for k in (*OPTIONAL_ARRAYS, *FRICTION_ARRAYS, *MASS_ARRAYS) if f"{k}.npy" in infos})
     _check_arrays(arrays, header, path)
     return header, arrays
 

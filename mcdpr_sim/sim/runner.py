@@ -852,7 +852,7 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
         ("time", ()), ("pose", (3,)), ("pose_ref", (3,)), ("twist", (3,)), ("twist_ref", (3,)),
         ("rho", (p,)), ("rho_dot", (p,)), ("rho_ref", (p,)), ("tilt", (p,)), ("tau", (q,)), ("length", (q,)),
         ("foot_force", (F,)), ("foot_clearance", (F,)), ("w_ff", (3,)), ("w_cmd", (3,)), ("w_dist", (3,)),
-        ("residual", ()), ("qpos", (model.nq,)))}
+        ("residual", ()), ("qpos", (model.nq,)), ("platform_mass", ()))}
     L["point"] = np.full(n_steps, -1, np.int32)
     L["status"] = np.zeros(n_steps, np.int8)
     L["active"] = np.zeros((n_steps, m_rows), bool)
@@ -878,6 +878,10 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
     gains = {a: (float(model.actuator_gainprm[a, 0]), float(-model.actuator_biasprm[a, 2])) for _, a in drives}
     drives = [(j, a) + gains[a] for j, a in drives]
     wheels = _Wheels(model, data, robot, idx, holds, opts.physics) if "friction" in holds else None
+    # Friction-held bases: the distribution's tipping and sliding rows carry the bases' planned
+    # accelerations (their d'Alembert forces, ``analytic.statics``); rigid holds keep the paper's
+    # quasi-static rows (old runs reproduce).
+    dynamic = "friction" in holds
     if wheels is not None:
         for key, shape in (("drive_force", (p,)), ("traction_limit", (p,)), ("rho_dot_ref", (p,)),
                            ("foot_tangential", (F,))):
@@ -896,7 +900,7 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
     Lpoint, Lstatus, Lactive, Lres = L["point"], L["status"], L["active"], L["residual"]
     Lpref, Ltref, Lrref, Lwff, Lwcmd, Lwdist = (L[k] for k in ("pose_ref", "twist_ref", "rho_ref", "w_ff",
                                                                 "w_cmd", "w_dist"))
-    Ltau, Llen, Lff, Lfc = L["tau"], L["length"], L["foot_force"], L["foot_clearance"]
+    Ltau, Llen, Lff, Lfc, Lmass = L["tau"], L["length"], L["foot_force"], L["foot_clearance"], L["platform_mass"]
     tension_of = frames.tension_from_actuator_force
     perf = _time.perf_counter
     m_cur = None
@@ -936,7 +940,7 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
             stop = Stop("instability", t, n, f"non-finite commanded wrench {w_cmd.tolist()} (reference or program)")
             break
         try:
-            sol = controller.tensions(rho, pose, w_cmd)
+            sol = controller.tensions(rho, pose, w_cmd, source.base_acceleration(t) if dynamic else None)
         except ValueError as exc:                      # bad shapes only; reported, never raised
             stop = Stop("instability", t, n, f"tension distribution failed: {exc}")
             break
@@ -965,6 +969,7 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
             Ltcmd[n], Lwsr[n], Lwt[n], Lsl[n] = sol.tau, speed_ref, data.actuator_force[motor], wd.speed_limited
         # Record: the state at t (above) and what the step applied at t.
         Lpoint[n] = k
+        Lmass[n] = m_cur
         Lpref[n], Ltref[n], Lrref[n] = p_ref, v_ref, rho_ref
         Ltau[n] = tension_of(data.actuator_force[act])
         Llen[n] = data.ten_length[ten]

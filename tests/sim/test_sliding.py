@@ -165,10 +165,15 @@ def test_rigid_option_reproduces_the_frictionless_robot_run():
 
 
 def test_active_base_wheels_slip_when_the_start_asks_more_than_traction():
-    """light_bases_friction at rho = (0, 2) m: mb2's cables already take ~80 % of its traction, so
-    starting at 0.5 m/s^2 (10 N more) spins its wheels: a sliding event against the command."""
+    """light_bases_friction at rho = (0, 2) m: mb2's cables already take ~80 % of its traction.
+    Starting at 0.5 m/s^2 (10 N more) the distribution, which carries the planned base
+    acceleration in its sliding rows, eases the cables' pull: no slip. Starting at 2.5 m/s^2,
+    more than mu_f g = 1.96 m/s^2, no tension helps: the wheels spin, a sliding event against
+    the command."""
     robot = resolve_robot("light_bases_friction")
-    profile = runner.BaseTrapezoid(0.3, 0.2, 0.5, t_start=0.3)
+    gentle = runner.run_base_motion(robot, (0.0, 2.0), (1.0, 1.0, 0.0), runner.BaseTrapezoid(0.3, 0.2, 0.5, t_start=0.3))
+    assert gentle.events_of(Cause.SLIDING) == [], gentle.events
+    profile = runner.BaseTrapezoid(0.3, 0.4, 2.5, t_start=0.3)
     res = runner.run_base_motion(robot, (0.0, 2.0), (1.0, 1.0, 0.0), profile)
     ev = res.events_of(Cause.SLIDING)
     assert [(e.subject, e.detail.split(":")[0]) for e in ev][:1] == [("mb2", "mb2 slide -x")], res.events
