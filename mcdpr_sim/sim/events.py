@@ -19,13 +19,17 @@ tipping           base        one of its extreme feet is off the floor: foot cle
                               (``mj_geomDistance``) > ``foot_clearance_m`` and |base tilt| >
                               ``tilt_rad``, the tilt turning away from that foot. ``onset`` is
                               when the base last came to rest on its pivot alone (the other
-                              extreme foot) before the event: the latest step at which any other
-                              foot of the base still carried force (the physical lift-off,
-                              comparable to the analytic tipping moment crossing zero). With
+                              extreme foot) before the event: when the last other foot of the
+                              base to carry force unloaded (the physical lift-off, comparable to
+                              the analytic tipping moment crossing zero), interpolated within
+                              the step (``_reached``: the contact clamps the force at 0 N, so
+                              the trend of its last two loaded steps is followed to zero). With
                               three or more feet an inner foot unloading earlier is not the onset.
 slack             cable       ideal: the distribution was infeasible with the cable's lower-limit
                               row active (its tension is needed below tau_min), or the measured
-                              tension is below tau_min - ``tension_tol_N``.
+                              tension is below tau_min - ``tension_tol_N``. ``onset``: when the
+                              command left the feasible set (``_left_feasible``), or when the
+                              tension crossed that level (``_reached``).
                               elastic: the measured tension is below ``slack_tension_N`` while
                               the winch is not paying out on purpose: the command asks for at
                               least that much, or the distribution could not meet its request
@@ -38,7 +42,7 @@ slack             cable       ideal: the distribution was infeasible with the ca
                               when it fell below the threshold.
 saturation        cable       ideal: the distribution was infeasible with the cable's
                               upper-limit row active, or the measured tension is above
-                              tau_max + tol.
+                              tau_max + tol. ``onset``: as for slack.
                               elastic: the winch at its torque limit, the motor's applied
                               torque |winch_torque| >= torque_max (1 - ``torque_limit_tol``),
                               while not there on purpose: the command asks for less than the
@@ -53,7 +57,8 @@ speed saturation  cable       elastic only: the drum at its speed limit, |winch_
                               under a tension transient do not end it). ``onset``: when the
                               speed reached the limit.
 infeasible        controller  the distribution was infeasible (any rows; ``detail`` names them):
-                              the controller's own request, in either model.
+                              the controller's own request, in either model. ``onset``: when the
+                              command left the feasible set (``_left_feasible``).
 tracking          platform    |position error| > ``tracking_position_m`` or |phi error| >
                               ``tracking_angle_rad``.
 instability       simulation  a MuJoCo warning, a non-finite or diverging state: the run stops
@@ -65,7 +70,28 @@ interpolated within the event's first step from the measured quantity (``_reache
 analytic boundary is a continuous s*, and a step-quantised onset would read a half-step error on
 every case. When the quantity was at its limit already before that step, the limit was meant
 until then (a cable released to 0 N, or a motor at its full torque, by a feasible distribution
-whose request then became infeasible): the onset is that step.
+whose request then became infeasible): the onset is when the command left the feasible set,
+within that step (``_left_feasible``, below).
+
+Sub-step onsets of the other events, for the same reason (a static ramp moves 0.032 % of s* per
+1 ms step). Tipping: the unloading foot's measured normal force, its line through the last two
+loaded steps followed to 0 N (``_reached``: the contact clamps it at 0 N at the first unloaded
+step, so a line to that sample would always give that step).
+Ideal slack / saturation and infeasible (and an elastic limit meant until the request became
+infeasible): a boolean status, so the continuous quantity under it (``_request_excess``): how far
+the command w_cmd lies beyond the wrench the distribution reached (the residual |W tau - w_cmd|:
+zero while feasible, growing with the ramp beyond the boundary), at the first infeasible step,
+divided by how much the feedforward request w_ff grows along the same normal in the next step
+(``_left_feasible``). The rate comes from the feedforward because the command's own growth also
+holds the PD's answer to the wrench left unmet the step before: ~4 % a step faster than the ramp,
+which dated onsets up to 0.07 step late, more the earlier in a step the boundary falls. The PD
+correction the command held before (larger with elastic cables, whose platform sags) stays in:
+the event is the command's. Both estimates are exact for a quantity linear in time over the
+steps they use. Resolution, measured on 144 static ramps (validation, the six ideal groups) run
+with the boundary half a step after a step and at a phase of its own: the onsets moved by < 0.001
+step (7.3e-4 at most, 2.3e-7 s*) with the phase. Without the wrench columns in the log, the onset
+of the distribution's events is their first step, as it is when the request was infeasible
+already the step before (another row first).
 
 ``detect_events`` is a pure function of arrays (vectorised, run after the simulation).
 """
@@ -86,6 +112,7 @@ class Cause(str, Enum):
     INFEASIBLE = "infeasible"
     TRACKING = "tracking"
     INSTABILITY = "instability"
+    SLIDING = "sliding"           # a friction-held base left its hold (``sim.sliding``)
 
 
 @dataclass(frozen=True)
@@ -208,12 +235,53 @@ def _reached(t: np.ndarray, x: np.ndarray, level: float, k: int) -> float:
     return float(t[k - 1] + frac * (t[k] - t[k - 1]))
 
 
+#: Fraction of a step: how far the interpolated onsets of the static ramps moved with the ramp's phase
+#: against the step (module doc: at most 7.3e-4 on 144 ramps), i.e. their resolution.
+ONSET_RESOLUTION_STEP = 1e-3
+
+
+def _request_excess(log: dict, infeasible: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """How far the command and the feedforward request lie beyond the wrench the distribution
+    reached, w_dist = W tau, along u = (w_cmd - w_dist) / |w_cmd - w_dist| (the outward normal of
+    the facet it stopped at): (|w_cmd - w_dist|, u . (w_ff - w_dist)), each (N,) mixed N / N m, 0
+    while feasible. None without the log's ``w_ff``, ``w_cmd``, ``w_dist``."""
+    if not all(k in log for k in ("w_ff", "w_cmd", "w_dist")):
+        return None
+    dist = np.asarray(log["w_dist"], float)
+    e = np.asarray(log["w_cmd"], float) - dist
+    n = np.linalg.norm(e, axis=1)
+    u = np.divide(e, n[:, None], out=np.zeros_like(e), where=n[:, None] > 0.0)
+    ff = (u * (np.asarray(log["w_ff"], float) - dist)).sum(axis=1)
+    return np.where(infeasible, n, 0.0), np.where(infeasible, ff, 0.0)
+
+
+def _left_feasible(t: np.ndarray, excess: tuple[np.ndarray, np.ndarray] | None, infeasible: np.ndarray,
+                   k: int) -> float:
+    """When the command left the feasible set, feasible at step k - 1 and not at k, within the step.
+
+    excess: ``_request_excess``; the command's excess at k over the feedforward's growth from k to
+    k + 1 (the ramp's rate, module doc) is how long before t[k] it crossed, clamped to [t[k - 1],
+    t[k]]. t[k] when excess is None, the request was infeasible at k - 1 too, the feedforward does
+    not grow, or k has no step before or after.
+    """
+    if excess is None or k <= 0 or k + 1 >= len(t) or infeasible[k - 1]:
+        return float(t[max(k, 0)])
+    cmd, ff = excess
+    rate = float(ff[k + 1] - ff[k])
+    if not rate > 0.0:
+        return float(t[k])
+    back = min(float(cmd[k]) / rate, 1.0)               # steps before t[k]
+    return float(t[k] - back * (t[k] - t[k - 1]))
+
+
 def detect_events(log: dict, names: dict, dt: float, thresholds: Thresholds = DEFAULT_THRESHOLDS) -> list[Event]:
     """Events from a run's per-step arrays (sorted by time, then cause).
 
     log : arrays with N steps: ``time`` (N,) s, ``point`` (N,) int, ``pose``/``pose_ref`` (N, 3),
         ``tilt`` (N, p) rad, ``foot_clearance``/``foot_force`` (N, F) m / N, ``tau`` (N, q) N,
-        ``status`` (N,) tension Status codes, ``active`` (N, m) bool rows (tension.row_names order).
+        ``status`` (N,) tension Status codes, ``active`` (N, m) bool rows (tension.row_names order);
+        optional ``w_ff``/``w_cmd``/``w_dist`` (N, 3) N, N, N m (absent: the distribution's events
+        have step-quantised onsets).
     names : ``cables`` (q,), ``bases`` (p,), ``rows`` (m,), ``foot_base`` (F,) int,
         ``foot_left``/``foot_right`` (p,) int positions in the foot arrays,
         ``tau_min``/``tau_max`` (q,) N; optional ``cable_model`` ("ideal" when absent).
@@ -250,31 +318,42 @@ def detect_events(log: dict, names: dict, dt: float, thresholds: Thresholds = DE
             others = [f for f in np.flatnonzero(foot_base == j) if f != pivot]
             on_pivot_only = (force[:, others] <= 0.0).all(axis=1)
 
-            def lift_off(s, _end, on_pivot_only=on_pivot_only):
+            def lift_off(s, _end, on_pivot_only=on_pivot_only, others=others):
                 i = s
                 while i > 0 and on_pivot_only[i - 1]:
                     i -= 1
-                return float(t[i])
+                if i == 0:
+                    return float(t[0])
+                # The foot (feet) still loaded at step i - 1 unloaded within step i.
+                last = [f for f in others if force[i - 1, f] > 0.0]
+                return _reached(t, -force[:, last].sum(axis=1), 0.0, i)
             emit(Cause.TIPPING, base, cond, f"{side} foot lifted", lift_off)
 
     # Slack / saturation / infeasible from the distribution and the measured tensions.
     status, active, tau = np.asarray(log["status"]), np.asarray(log["active"], bool), np.asarray(log["tau"])
     infeasible = status != 0
+    excess = _request_excess(log, infeasible)
     rows = list(names["rows"])
     tmin, tmax = np.asarray(names["tau_min"]), np.asarray(names["tau_max"])
     if names.get("cable_model", "ideal") == "elastic":
         _winch_events(log, names, th, t, tau, infeasible, emit)
     else:
+        def ideal_onset(x, level):
+            # Onset of "x > level (a measured tension past a limit) or infeasible with the row active":
+            # from the tension when it started the event, else from the request (module doc).
+            return lambda s, _e: _reached(t, x, level, s) if x[s] > level else _left_feasible(t, excess, infeasible, s)
         for i, cab in enumerate(names["cables"]):
             lo, hi = rows.index(f"{cab} lower"), rows.index(f"{cab} upper")
-            emit(Cause.SLACK, cab, (infeasible & active[:, lo]) | (tau[:, i] < tmin[i] - th.tension_tol_N),
-                 "needed below tau_min")
-            emit(Cause.SATURATION, cab, (infeasible & active[:, hi]) | (tau[:, i] > tmax[i] + th.tension_tol_N),
-                 "needed above tau_max")
+            below, above = tmin[i] - th.tension_tol_N, tmax[i] + th.tension_tol_N
+            emit(Cause.SLACK, cab, (infeasible & active[:, lo]) | (tau[:, i] < below), "needed below tau_min",
+                 ideal_onset(-tau[:, i], -below))
+            emit(Cause.SATURATION, cab, (infeasible & active[:, hi]) | (tau[:, i] > above), "needed above tau_max",
+                 ideal_onset(tau[:, i], above))
     for s, e in persistent_runs(infeasible, n_on, n_off):
         seg = active[s:e if e is not None else N]
         which = [r for r, a in zip(rows, seg.any(0)) if a]
-        out.append(Event(Cause.INFEASIBLE, "controller", float(t[s]), int(s), int(point[s]), float(t[s]),
+        out.append(Event(Cause.INFEASIBLE, "controller", float(t[s]), int(s), int(point[s]),
+                         _left_feasible(t, excess, infeasible, s),
                          None if e is None else float(t[e]), "active rows: " + ", ".join(which)))
 
     # Tracking.
@@ -283,6 +362,8 @@ def detect_events(log: dict, names: dict, dt: float, thresholds: Thresholds = DE
     ang = np.abs((err[:, 2] + np.pi) % (2 * np.pi) - np.pi)
     emit(Cause.TRACKING, "platform", (pos > th.tracking_position_m) | (ang > th.tracking_angle_rad),
          f"position error > {th.tracking_position_m} m or angle error > {th.tracking_angle_rad} rad")
+    from mcdpr_sim.sim.sliding import sliding_events   # builds on this module's Event: imported here
+    out += sliding_events(log, names, dt, th)
     out.sort(key=lambda e: (e.time, e.cause.value, e.subject))
     return out
 
@@ -296,12 +377,20 @@ def _winch_events(log: dict, names: dict, th: Thresholds, t: np.ndarray, tau: np
         ``speed_max`` (q,) rad/s, ``drum_radius`` (q,) m.
 
     A limit the controller meant (a feasible command at the cable's tau_min = 0, or at the
-    motor's full torque) is no event; the onset of one is then the step at which it stopped
-    being meant (``_onset``).
+    motor's full torque) is no event; the onset of one is then when it stopped being meant, the
+    request leaving the feasible set (``_onset``).
     """
     tcmd = np.asarray(log["tau_cmd"])
     torque, speed, sref = (np.abs(np.asarray(log[k])) for k in ("winch_torque", "winch_speed", "winch_speed_ref"))
     thr = th.slack_tension_N
+    excess = _request_excess(log, infeasible)
+
+    def _onset(x, level, k):
+        # When x (N,) reached level at step k (``_reached``); when it was there already, a limit meant
+        # until the request became infeasible at k: when the command left the feasible set.
+        if 0 < k < len(x) and x[k - 1] >= level and infeasible[k]:
+            return _left_feasible(t, excess, infeasible, k)
+        return _reached(t, x, level, k)
     for i, cab in enumerate(names["cables"]):
         T = tau[:, i]
 
@@ -310,8 +399,8 @@ def _winch_events(log: dict, names: dict, th: Thresholds, t: np.ndarray, tau: np
             # never did, when it fell below the threshold.
             zeros = np.flatnonzero(T[s:e] <= 0.0)
             if zeros.size:
-                return _reached(t, -T, 0.0, s + int(zeros[0]))
-            return _reached(t, -T, -thr, s)
+                return _onset(-T, 0.0, s + int(zeros[0]))
+            return _onset(-T, -thr, s)
 
         def slack_detail(s, e, T=T, i=i):
             return (f"measured tension {T[s]:.3g} N (min {T[s:e].min():.3g} N) below {thr:g} N while "
@@ -327,7 +416,7 @@ def _winch_events(log: dict, names: dict, th: Thresholds, t: np.ndarray, tau: np
             return (f"winch torque {x[s]:.4g} N m at its limit {tlim:.4g} N m; measured tension {T[s]:.4g} N "
                     f"(max {T[s:e].max():.4g} N)")
         emit(Cause.SATURATION, cab, (x >= lim) & (~meant | infeasible), torque_detail,
-             lambda s, e, x=x, lim=lim: _reached(t, x, lim, s))
+             lambda s, e, x=x, lim=lim: _onset(x, lim, s))
 
         wlim = float(names["speed_max"][i])
         lim_w = wlim * (1.0 - th.speed_limit_tol)

@@ -27,16 +27,21 @@ wrench must be inside the AWS by ``MIN_START_MARGIN``. Directions are uniform on
 unit sphere of (F_x, F_y, M_z / L) with L = ``MOMENT_ARM`` (0.15 m, the platform's
 half width): d = (u_x, u_y, L u_z), so force and moment facets are both hit.
 
-``case_key`` hashes a case's inputs with the code version (``code_version``: the
-source of the analytic and simulation modules and of this package's case runners),
-the robot file and the MuJoCo version: a cached result is reused only when all
-of them are unchanged.
+Each case's ``ramp_phase`` (``ramp_phases``: a golden-ratio sequence from the seed, evenly spread
+over [0, 1)) places the predicted boundary at a different point within a simulation step, so that
+the onset errors measure the agreement, not the step (``static.step_offset``).
+
+``case_key`` hashes a case's inputs (its ramp phase included) with the code version
+(``code_version``: the source of the analytic and simulation modules and of this package's case
+runners), the robot file and the MuJoCo version: a cached result is reused only when all of them
+are unchanged.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -105,7 +110,9 @@ def code_version(kind: str = "static") -> str:
 @dataclass(frozen=True)
 class StaticCase:
     """One static boundary case (module doc). rho (p,) m, pose (3,) m, m, rad, direction (3,)
-    N, N, N m per unit of s. ``name`` is readable and unique within a campaign."""
+    N, N, N m per unit of s; ramp_phase in [0, 1): where within a simulation step the ramp reaches
+    the predicted boundary (``static.step_offset``; 0.5, half a step after one, was every case's
+    before ``ramp_phases``). ``name`` is readable and unique within a campaign."""
 
     robot: str
     mode: str
@@ -116,6 +123,7 @@ class StaticCase:
     direction: tuple[float, float, float]
     direction_index: int = 0
     cables: str = "ideal"
+    ramp_phase: float = 0.5
     kind: str = "static"
 
     @property
@@ -197,19 +205,36 @@ def sample_direction(rng: np.random.Generator) -> np.ndarray:
     return np.array([u[0], u[1], MOMENT_ARM * u[2]])
 
 
+#: Stream of the phase draw (``ramp_phases``), apart from the configurations' and directions'.
+PHASE_STREAM = 1
+#: The golden ratio's fractional part: the phases n * GOLDEN mod 1 stay evenly spread for every n.
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def ramp_phases(seed: int, n: int) -> list[float]:
+    """n ramp phases in [0, 1) of a group (``StaticCase.ramp_phase``): u + k GOLDEN mod 1 for case k,
+    u drawn from the seed. Evenly spread (the first n leave no gap wider than 1.9 / n on the
+    circle, n < 2000), so the boundaries fall all over the step; the first n of a longer group are
+    the same (a campaign grown in configurations keeps its cached cases)."""
+    u = float(np.random.default_rng([seed, PHASE_STREAM]).random())
+    return [(u + k * GOLDEN) % 1.0 for k in range(n)]
+
+
 def sample_static_cases(robot_name: str, mode: str, seed: int, n_configs: int, n_directions: int,
                         cables: str = "ideal") -> list[StaticCase]:
     """n_configs x n_directions seeded cases of one robot, mode and cable model (deterministic in
-    the seed; the cable model does not change the draw)."""
+    the seed; the cable model does not change the draw, so an elastic case has its ideal twin's
+    configuration, direction and ramp phase)."""
     robot = robot_named(robot_name)
     rng = np.random.default_rng(seed)
+    phases = ramp_phases(seed, n_configs * n_directions)
     out = []
     for c in range(n_configs):
         rho, pose = sample_configuration(robot, rng)
         for i in range(n_directions):
             d = sample_direction(rng)
             out.append(StaticCase(robot_name, mode, seed, c, tuple(map(float, rho)), tuple(map(float, pose)),
-                                  tuple(map(float, d)), i, cables))
+                                  tuple(map(float, d)), i, cables, phases[c * n_directions + i]))
     return out
 
 

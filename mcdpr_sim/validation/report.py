@@ -1,7 +1,9 @@
 """Campaign summary (numbers) and report (``report.md`` + PNG figures) for a reader new to the code.
 
 ``summarise(results)`` -> dict: case counts, event-type agreement, onset error
-statistics (median, 95th percentile, worst), every mismatch with its likely cause,
+statistics (median, 95th percentile, worst) and their resolution (``onset_resolution``: one ramp
+step and the interpolated onsets' resolution relative to s*, the spread of the ramp phases), every
+mismatch with its likely cause,
 trajectory comparisons, measured-vs-analytic margin statistics, and ``elastic``
 (``summarise_elastic``): the elastic-cable cases per robot, (a) measured slack / torque limit,
 (b) the controller's infeasible onset, (c) the platform's departure, each cable's event against
@@ -20,8 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from mcdpr_sim import jsonio
+from mcdpr_sim.sim.events import ONSET_RESOLUTION_STEP
 
-from .static import S_REACH_MAX
+from .static import DT, S_END, S_FAST, S_REACH_MAX, T_SLOW
 from .tolerances import TOL
 
 
@@ -224,6 +227,23 @@ def summarise_elastic(ran: list[dict]) -> dict:
                           "tolerance_rel": TOL.elastic_onset_rel}}
 
 
+#: One 1 ms step of the static ramps' slow phase, relative to s* (``static``: 0.032 %).
+STEP_REL = DT * (S_END - S_FAST) / T_SLOW
+
+
+def onset_resolution(ran: list[dict]) -> dict:
+    """How finely the static onsets are resolved: one ramp step (``step_rel``) and the interpolated
+    onsets' resolution (``resolution_rel``, ``sim.events.ONSET_RESOLUTION_STEP`` of a step), relative
+    to s*; the ramp phases of the cases run (``cases.ramp_phases``): how many distinct, their range
+    and the widest gap they leave on the step (1 when all share one phase)."""
+    ph = np.sort(np.unique([float(r["case"].get("ramp_phase", 0.5)) for r in ran]))
+    gap = float(np.diff(np.r_[ph, ph[0] + 1.0]).max()) if ph.size else None
+    return {"step_rel": STEP_REL, "resolution_rel": ONSET_RESOLUTION_STEP * STEP_REL,
+            "resolution_step": ONSET_RESOLUTION_STEP, "phases": int(ph.size),
+            "phase_min": float(ph[0]) if ph.size else None, "phase_max": float(ph[-1]) if ph.size else None,
+            "phase_gap_max": gap}
+
+
 def summarise(results: list[dict]) -> dict:
     static = [r for r in results if r.get("kind") == "static"]
     ran = [r for r in static if "skipped" not in r and "error" not in r]
@@ -280,6 +300,7 @@ def summarise(results: list[dict]) -> dict:
                                 "p95": float(np.percentile(errs, 95)) if errs.size else None,
                                 "worst": float(errs.max()) if errs.size else None,
                                 "within_tol": int((errs <= TOL.onset_rel).sum()), "n": int(errs.size)},
+            "onset_resolution": onset_resolution(ran),
             "by_group": by_group, "mismatches": mismatches, "extra_rows": extra,
             "foot_check": {"n": len(feet),
                            "max_force_rel": max((f["force_rel"] for f in feet), default=None),
@@ -324,14 +345,19 @@ def _figures(out: Path, results: list[dict]) -> list[str]:
         ax.legend(title="facet kinds", fontsize=7)
         figs.append(_save(fig, out / "onset_scatter.png"))
         e = np.array([100 * r["onset_error_rel"] for r in ran])
-        fig, ax = plt.subplots(figsize=(6, 3.5))
+        fig, (ax, zoom) = plt.subplots(1, 2, figsize=(10, 3.5))
         ax.hist(e, bins=error_bins(e, 100 * TOL.onset_rel), log=True)   # log: a lone outlier stays visible
-        ax.set_title("Static cases: onset error against the analytic boundary")
+        ax.set_title("Static cases: onset error against the analytic boundary", fontsize=9)
         ax.axvline(-100 * TOL.onset_rel, color="r", lw=0.8)
         ax.axvline(100 * TOL.onset_rel, color="r", lw=0.8, label="tolerance")
         ax.set_xlabel("onset error (s_sim - s*) / s*  (%)")
         ax.set_ylabel("cases (log scale)")
         ax.legend()
+        # Interpolated onsets agree far inside one step: at the tolerance's scale they are one bar.
+        zoom.hist(e, bins=zoom_bins(e))
+        zoom.set_title(f"zoom on the errors (one 1 ms ramp step: {100 * STEP_REL:.3f} %)", fontsize=9)
+        zoom.set_xlabel("onset error (%)")
+        zoom.set_ylabel("cases")
         figs.append(_save(fig, out / "onset_error_hist.png"))
         meas = [x for r in ran for x in np.ravel(r.get("tip_margins", {}).get("samples", {}).get("measured", []))]
         ana = [x for r in ran for x in np.ravel(r.get("tip_margins", {}).get("samples", {}).get("analytic", []))]
@@ -396,6 +422,25 @@ def error_bins(e_pct, tol_pct: float) -> np.ndarray:
     return lo + w * np.arange(round((hi - lo) / w) + 2)
 
 
+#: Bins of the zoomed onset-error histogram (the errors' own range).
+N_ZOOM_BINS = 30
+
+
+def zoom_bins(e_pct) -> np.ndarray:
+    """Bin edges (%) over the range of the onset errors e_pct (%) alone, N_ZOOM_BINS of them; errors
+    equal up to rounding get one bar a tenth of their size wide (1e-9 % if they are 0)."""
+    e = np.asarray(e_pct, float)
+    e = e[np.isfinite(e)]
+    if not e.size:
+        return np.array([-1e-9, 1e-9])
+    lo, hi = float(e.min()), float(e.max())
+    if hi - lo <= 1e-9 * max(abs(lo), abs(hi), 1e-9):
+        half = max(0.05 * abs(lo), 1e-9)
+        return np.array([lo - half, hi + half])
+    pad = 0.02 * (hi - lo)
+    return np.linspace(lo - pad, hi + pad, N_ZOOM_BINS + 1)
+
+
 def _elastic_figure(plt, path: Path, el: list[dict]) -> str:
     """Per robot: each cable's event against its boundary (left); (a), (b), (c) against s* (right)."""
     robots = sorted({r["case"]["robot"] for r in el})
@@ -458,6 +503,16 @@ def _save(fig, path: Path) -> str:
 
 def _pct(x) -> str:
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{100 * x:.3f} %"
+
+
+def _pct_err(x) -> str:
+    """An onset error (relative) in %, two significant digits at least: interpolated onsets agree to
+    far less than the 0.001 % that ``_pct`` shows."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    v = 100 * x
+    digits = 3 if v == 0 or abs(v) >= 0.01 else 1 - math.floor(math.log10(abs(v)))
+    return f"{v:.{digits}f} %"
 
 
 def _mm(x) -> str:
@@ -647,6 +702,37 @@ def _tip_footnote() -> str:
             "static Eq. 7 does not model; the p95 column is the agreement the rest of the time.")
 
 
+def _resolution_line(res: dict | None) -> str:
+    """The report's statement of the onset resolution (``onset_resolution``)."""
+    if not res or not res["phases"]:
+        return ""
+    spread = (f"the ramps' phases against the step spread over [{res['phase_min']:.3f}, {res['phase_max']:.3f}] "
+              f"({res['phases']} distinct, widest gap {res['phase_gap_max']:.3f} of a step; `cases.ramp_phases`)"
+              if res["phases"] > 1 else
+              f"every case's ramp at one phase against the step ({res['phase_min']:.3f}): the errors share its offset")
+    return ("- onset resolution: onsets interpolated within the 1 ms step from the measured quantity (the unloading "
+            "foot's normal force for tipping; for slack, saturation and infeasible, how far the command lies beyond "
+            f"the wrench the distribution reached, at the ramp's rate; `sim.events`); {spread}. One step of the "
+            f"ramp is {_pct(res['step_rel'])} of s*; the interpolated onsets move by less than "
+            f"{res['resolution_step']:g} step with the phase: resolution ~{_pct_err(res['resolution_rel'])} of s*, "
+            "so the errors above are measurements, not the step.")
+
+
+def _onset_finding(st: dict) -> str:
+    """The findings' line on the static onsets, from the measured errors."""
+    e, res = st["onset_error_rel"], st.get("onset_resolution") or {}
+    if e["median"] is None:
+        return "- No static case had a simulated onset."
+    step = res.get("step_rel")
+    steps = "" if not step else f" ({e['worst'] / step:.2f} ramp step)"
+    how = "interpolation and spread phases" if res.get("phases", 0) > 1 else "interpolation (one ramp phase only)"
+    return (f"- Static onsets agree with the analytic boundary to {_pct_err(e['worst'])} of s* at worst{steps}, "
+            f"median {_pct_err(e['median'])}: below the ramp's 1 ms step, resolved by {how}. "
+            "What is left is measured, not the step: the controller distributes at the measured state, not "
+            "at the reference, its command holds the PD's correction, and a physical lift-off comes from soft "
+            "contacts.")
+
+
 def write_report(out_dir, summary: dict, results: list[dict]) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -674,19 +760,20 @@ def write_report(out_dir, summary: dict, results: list[dict]) -> Path:
           f"({_pct(st['agreement_rate'])})",
           f"- event type (predicted rows all named by the simulator): {st['rows_agree']} / {st['ran']} "
           f"(exactly the same rows: {st['rows_exact']}); event kind: {st['kind_agree']} / {st['ran']}",
-          f"- onset error |s_sim - s*| / s*: median **{_pct(e['median'])}**, 95th percentile {_pct(e['p95'])}, "
-          f"worst **{_pct(e['worst'])}** ({e['within_tol']} / {e['n']} within tolerance). One 1 ms step of the "
-          "ramp's slow phase is 0.032 % of s*.", ""]
+          f"- onset error |s_sim - s*| / s*: median **{_pct_err(e['median'])}**, 95th percentile "
+          f"{_pct_err(e['p95'])}, worst **{_pct_err(e['worst'])}** ({e['within_tol']} / {e['n']} within tolerance).",
+          _resolution_line(st.get("onset_resolution")), ""]
     L += ["| robot / mode | cases | agree | predicted facet kinds | median error | worst error |", "|---|---|---|---|---|---|"]
     for g, d in st["by_group"].items():
         kinds = ", ".join(f"{k} {n}" for k, n in sorted(d["kinds"].items()))
-        L.append(f"| {g} | {d['cases']} | {d['agree']} | {kinds} | {_pct(d['median_error_rel'])} | {_pct(d['worst_error_rel'])} |")
+        L.append(f"| {g} | {d['cases']} | {d['agree']} | {kinds} | {_pct_err(d['median_error_rel'])} | "
+                 f"{_pct_err(d['worst_error_rel'])} |")
     L += ["", "### Mismatches", ""]
     if st["mismatches"]:
         L += ["| case | predicted rows | simulated rows | onset error | cause |", "|---|---|---|---|---|"]
         for m in st["mismatches"]:
             L.append(f"| {m['name']} | {', '.join(m['predicted'])} | {', '.join(m['simulated'] or [])} | "
-                     f"{_pct(m['onset_error_rel'])} | {m['cause']} |")
+                     f"{_pct_err(m['onset_error_rel'])} | {m['cause']} |")
     else:
         L.append("None: every run case agrees in facet and onset.")
     if st["extra_rows"]:
@@ -727,8 +814,7 @@ def write_report(out_dir, summary: dict, results: list[dict]) -> Path:
           "an event. The elastic cables' winches do have one (speed-saturation events: `sim.events`; the twist "
           "ramps of issue 12 check them against the ATS).", ""]
     L += ["## Findings", "",
-          "- Static onsets agree with the analytic boundary to about one simulation step; the error is the "
-          "ramp's resolution, not a model difference.",
+          _onset_finding(st),
           "- A distribution that is only clipped by the tipping rows (no margin) holds light bases at exactly "
           "zero tipping margin while the wrench is still feasible: one foot carries 0 N and the base creeps up "
           "by microns until the lift-off detector fires (16 of 432 cases disagreed that way before the "
@@ -771,8 +857,8 @@ def console_summary(summary: dict, report_path) -> str:
     st, tol = summary["static"], f"{100 * TOL.onset_rel:g} %"
     L = ["static group                          cases  agree  median err  worst err"]
     for g, d in st["by_group"].items():
-        L.append(f"{g:<37} {d['cases']:>5}  {d['agree']:>5}  {_pct(d['median_error_rel']):>10}  "
-                 f"{_pct(d['worst_error_rel']):>9}")
+        L.append(f"{g:<37} {d['cases']:>5}  {d['agree']:>5}  {_pct_err(d['median_error_rel']):>10}  "
+                 f"{_pct_err(d['worst_error_rel']):>9}")
     traj = summary["trajectory"]
     if traj:
         L += ["", "plan           t1, t2 (s)    expected  simulated                agree"]

@@ -21,6 +21,17 @@ tipping) mapped back to s with the ramp. The simulated rows are the rows active
 in the controller's distribution at the first infeasible step, or the tipping
 row matching the lifted foot.
 
+Onset resolution: the events interpolate their onsets within the 1 ms step from the measured
+quantity (``sim.events``: the unloading foot's normal force; how far the command lies beyond
+the wrench the distribution reached; the elastic cable's tension or winch torque), and each case's
+``ramp_phase`` (``cases.ramp_phases``) puts s* at its own point within a step: the simulation's
+steps fall at t0 + n dt on the ramp's clock (``step_offset``, |t0| <= dt / 2), the ramp reaches s*
+``ramp_phase`` of a step after one. Without both, every ideal case read the same +0.016 % (s* half
+a step after a step, the onset at the next one); with them the onsets move by < 0.001 step
+(3e-7 s*) with the phase (``sim.events``), so the onset errors are measurements. Every time in
+a result (``simulated.time``, ``detected``, ``events``) is on the ramp's clock, so
+``BoundaryRamp.s_at`` of it is its scale; the log's own clock is t0 behind.
+
 Independent physics checks: at a predicted tipping facet the foot that unloads
 (the right one for "left tipping") carries ~0 N in MuJoCo at the onset, and its
 normal force extrapolated linearly over the slow phase reaches zero at s_phys;
@@ -88,6 +99,8 @@ T_HOLD, T_FAST, T_SLOW = 0.1, 0.3, 0.5
 #: s simulated after the slow phase: an infeasible event is reported at its first step
 #: (20 ms persistence); a lift-off is detected once the foot is 0.2 mm up (~0.1-0.2 s).
 T_AFTER = {"tipping": 0.05, "classic": 0.4}
+#: s, the simulation step of every case (``SimOptions``' default physics): the ramp phase's unit.
+DT = SimOptions().physics.timestep
 #: Classic-mode root search: grid points along [0, s_cable] before bisection.
 N_GRID = 400
 CONTROLLER_CAUSES = (Cause.TIPPING, Cause.SLACK, Cause.SATURATION, Cause.INFEASIBLE)
@@ -144,6 +157,15 @@ class BoundaryRamp:
         """``s_at`` of every time in t (N,) s."""
         t1 = self.t_hold + self.t_fast
         return np.interp(np.asarray(t, float), [self.t_hold, t1, t1 + self.t_slow], [0.0, self.s_fast, self.s_end])
+
+
+def step_offset(ramp: BoundaryRamp, s_star: float, phase: float, dt: float = DT) -> float:
+    """t0 (s, |t0| <= dt / 2): the ramp-clock time of the simulation's first step such that its
+    steps t0 + n dt pass s* ``phase`` (in [0, 1)) of a step after one of them. Rounded to 1e-12 s, so
+    that phase 0.5 is the unshifted grid of the ramps before phases (s* at 0.7125 s)."""
+    t_star = ramp.time_of(s_star)
+    k = round((t_star - phase * dt) / dt)
+    return round(t_star - (k + phase) * dt, 12) + 0.0          # + 0.0: no -0.0 in the JSON
 
 
 def ramp_for(w0, d, s_star: float, s_reach: float | None = None) -> BoundaryRamp:
@@ -293,6 +315,13 @@ def predict_physical(robot: Robot, rho, pose, w0, d, mode: Mode, pred: dict) -> 
 
 
 # --------------------------------------------------------------------------- simulation
+
+
+def _on_ramp_clock(e, t0: float) -> dict:
+    """An event (simulation clock) as a result's dict, its times on the ramp's clock (+ t0, s)."""
+    d = e.to_dict()
+    d.update(time=e.time + t0, onset=e.onset + t0, end=None if e.end is None else e.end + t0)
+    return d
 
 
 def _first_event(res):
@@ -504,21 +533,25 @@ def run_static_case(case: StaticCase) -> dict:
     elastic = case.cables == "elastic"
     phys = predict_physical(robot, rho, pose, w0, d, mode, pred) if elastic else None
     ramp = ramp_for(w0, d, s_star, phys["s"] if elastic else None)
-    out["ramp"] = {"s_fast": ramp.s_fast, "s_end": ramp.s_end, "t_slow": ramp.t_slow}
-    res = run_scenario(robot, rho, pose, ramp, mode=mode, duration=ramp.t_end + T_AFTER[case.mode],
+    t0 = step_offset(ramp, s_star, case.ramp_phase)
+    # The program on the simulation's clock (its step n at ramp time t0 + n dt): every log time and
+    # event below is on that clock, every time in the result on the ramp's (module doc).
+    sim_ramp = dataclasses.replace(ramp, t_hold=ramp.t_hold - t0)
+    out["ramp"] = {"s_fast": ramp.s_fast, "s_end": ramp.s_end, "t_slow": ramp.t_slow, "phase": case.ramp_phase,
+                   "t0": t0}
+    res = run_scenario(robot, rho, pose, sim_ramp, mode=mode, duration=sim_ramp.t_end + T_AFTER[case.mode],
                        tau_ref=tau_ref, options=SimOptions(cable_model=case.cables))
     ev = _first_event(res)
-    simd = {"stop": asdict(res.stop), "events": [e.to_dict() for e in res.events[:8]]}
+    simd = {"stop": asdict(res.stop), "events": [_on_ramp_clock(e, t0) for e in res.events[:8]]}
     if ev is None:
         simd.update({"s": None, "rows": [], "kinds": [], "cause": None})
         step = len(res.log["time"])
     else:
         rows, step = _sim_rows(res, ev, robot)
-        s_sim = ramp.s_at(ev.onset)
         inf = [e for e in res.events if e.cause == Cause.INFEASIBLE]
-        simd["controller_s"] = ramp.s_at(min(e.time for e in inf)) if inf else None
-        simd.update({"s": s_sim, "time": ev.onset, "detected": ev.time, "cause": ev.cause.value,
-                     "subject": ev.subject, "detail": ev.detail, "rows": rows,
+        simd["controller_s"] = ramp.s_at(min(e.onset for e in inf) + t0) if inf else None
+        simd.update({"s": ramp.s_at(ev.onset + t0), "time": ev.onset + t0, "detected": ev.time + t0,
+                     "cause": ev.cause.value, "subject": ev.subject, "detail": ev.detail, "rows": rows,
                      "kinds": sorted({kind_of(r) for r in rows})})
     out["simulated"] = simd
     err = None if simd["s"] is None else (simd["s"] - s_star) / s_star
@@ -529,19 +562,19 @@ def run_static_case(case: StaticCase) -> dict:
     out["kind_match"] = bool(simd["kinds"]) and set(pred["kinds"]) <= set(simd["kinds"])
     # Physics: the predicted tipping contact unloads (tipping mode) ...
     if mode is Mode.TIPPING and ev is not None:
-        out["foot_check"] = _foot_check(robot, res, ramp, pred["rows"], step)
+        out["foot_check"] = _foot_check(robot, res, sim_ramp, pred["rows"], step)
     # ... and while the bases stand, the measured tipping margins equal the analytic ones.
     t = res.log["time"]
-    t_on = ev.onset if ev is not None else ramp.t_end
-    standing = np.flatnonzero((t > T_HOLD) & (t < t_on - 0.005))
+    t_on = ev.onset if ev is not None else sim_ramp.t_end
+    standing = np.flatnonzero((t > sim_ramp.t_hold) & (t < t_on - 0.005))
     seated = seated_steps(res, standing)
     out["tip_margins"] = tipping_margin_error(robot, res.log, res.header["names"], seated)
     out["tip_margins"]["rocking_fraction"] = 1.0 - seated.size / max(standing.size, 1)
     pos_err = res.tracking_error()[standing] if standing.size else np.zeros(1)
     out["tracking_error_max_m"] = float(pos_err.max())
     out["weight_moment_Nm"] = weight_moment(robot).tolist()
-    out["departure"] = departure(res.log, ramp, s_star)
+    out["departure"] = departure(res.log, sim_ramp, s_star)
     if elastic:
-        out["elastic"] = elastic_checks(robot, res, ramp, pred, phys, rho, pose, w0, d, mode)
+        out["elastic"] = elastic_checks(robot, res, sim_ramp, pred, phys, rho, pose, w0, d, mode)
     out["wall_s"] = time.perf_counter() - t_wall
     return out

@@ -15,8 +15,10 @@ class Tolerance:
 
     #: Static onset vs the analytic boundary, relative to s* (the distance of the boundary
     #: from the weight wrench along the ray). The ramp's slow phase moves 0.32 s* per s, so
-    #: one 1 ms step is 0.032 % of s*; the PD correction of the held platform adds well
-    #: under 0.01 %. 1 % is the issue's target and 30 steps of the ramp.
+    #: one 1 ms step is 0.032 % of s*; onsets are interpolated within the step and the ramps'
+    #: phases spread over it (resolution ~3e-7 s*, ``sim.events``), and the ideal cases measure
+    #: median 0.0001 %, worst 0.002 % (144 cases). 1 % is the issue's target (30 steps of the
+    #: ramp), kept: it bounds model differences, not the step.
     onset_rel: float = 0.01
     #: Foot normal force of the predicted tipping contact at the controller's onset,
     #: relative to the base's weight m_b g: at a tipping facet that contact carries nothing
