@@ -57,7 +57,10 @@ from mcdpr_sim.robot import ROBOTS_DIR, Robot, load_robot
 #: binds only on the light bases; the tension floor robot has tau_min = 5 N). A group is
 #: (robot, mode) or (robot, mode, cables); cables defaults to "ideal". The elastic groups run the
 #: cable facets (slack, saturation) with physical cables on four robots, tipping mode (the
-#: controller's facets are the analysis's), paired with the ideal groups (module doc).
+#: controller's facets are the analysis's), paired with the ideal groups (module doc). The friction
+#: groups (issue 13) hold the bases by friction alone (``mjcf`` "friction" holds): in classic mode
+#: a base physically slides (a measured displacement) or tips; in tipping mode the distribution
+#: keeps every base in its friction cone and reports the sliding facet. Three robots, mu_f 0.2-0.5.
 GROUPS: tuple[tuple[str, ...], ...] = (
     ("planar_fastkit", "tipping"),
     ("tension_floor", "tipping"),
@@ -69,6 +72,11 @@ GROUPS: tuple[tuple[str, ...], ...] = (
     ("tension_floor", "tipping", "elastic"),
     ("light_bases", "tipping", "elastic"),
     ("asymmetric", "tipping", "elastic"),
+    ("light_bases_friction", "classic"),
+    ("light_bases_friction", "tipping"),
+    ("asymmetric_friction", "classic"),
+    ("wide_bases_friction", "classic"),
+    ("wide_bases_friction", "tipping"),
 )
 #: Cable models of a case (``sim.runner``'s).
 CABLES = ("ideal", "elastic")

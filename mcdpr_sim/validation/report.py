@@ -274,6 +274,10 @@ def summarise(results: list[dict]) -> dict:
         d["median_error_rel"] = float(np.median(e)) if e.size else None
         d["worst_error_rel"] = float(e.max()) if e.size else None
     feet = [f for r in ran for f in r.get("foot_check", [])]
+    # Physical sliding: classic mode (the distribution ignores the base rows), a friction-held base
+    # slides in MuJoCo; its onset is the measured base displacement (``sim.sliding``).
+    slide = [r for r in ran if r["case"]["mode"] == "classic" and r["predicted"]["kinds"] == ["sliding"]]
+    slide_err = [r["onset_error_rel"] for r in slide if r.get("onset_error_rel") is not None]
     tip = [r["tip_margins"]["max_rel"] for r in ran if r.get("tip_margins", {}).get("max_rel") is not None]
     traj = [r for r in results if r.get("kind") == "trajectory" and "error" not in r]
     tsum = []
@@ -309,6 +313,14 @@ def summarise(results: list[dict]) -> dict:
                                                            if f["s_unload"] is not None)},
             "tip_margin_rel": {"median": float(np.median(tip)) if tip else None,
                                "worst": float(np.max(tip)) if tip else None, "n": len(tip)},
+            "sliding": {"n": len(slide), "robots": sorted({r["case"]["robot"] for r in slide}),
+                        "agree": sum(all(_static_ok(r)) for r in slide),
+                        "named": sum(bool(r.get("rows_exact")) for r in slide),
+                        "median_error_rel": float(np.median(np.abs(slide_err))) if slide_err else None,
+                        "worst_error_rel": float(np.max(np.abs(slide_err))) if slide_err else None,
+                        "earliest_rel": float(1.0 + min(slide_err)) if slide_err else None,
+                        "facets_reported": sum(1 for r in ran if r["case"]["mode"] == "tipping"
+                                               and "sliding" in r["predicted"]["kinds"])},
         },
         "elastic": summarise_elastic(ran),
         "trajectory": tsum,
@@ -684,6 +696,25 @@ def _elastic_section(es: dict | None) -> list[str]:
     return L + [""]
 
 
+def _sliding_lines(sl: dict | None) -> list[str]:
+    """The sliding checks (issue 13) of the physics list, empty without friction-held cases."""
+    if not sl or not (sl["n"] or sl["facets_reported"]):
+        return []
+    out = [f"- Sliding facets, bases held by friction alone (mode classic: nothing but friction keeps a base in "
+           f"place; onset = the measured base displacement, `sim.sliding`): {sl['n']} cases on "
+           f"{len(sl['robots'])} robots ({', '.join(sl['robots'])}), {sl['agree']} agree; the sliding base and "
+           f"its direction named in {sl['named']} / {sl['n']}; onset error median {_pct_err(sl['median_error_rel'])}, "
+           f"worst {_pct_err(sl['worst_error_rel'])}; the earliest slip at "
+           + ("-" if sl["earliest_rel"] is None else f"{sl['earliest_rel']:.4f} s*")
+           + (" (no base moved below 0.9 s*)." if sl["earliest_rel"] is None or sl["earliest_rel"] >= 0.9 else
+              " (**a base moved below 0.9 s***).")]
+    if sl["facets_reported"]:
+        out.append(f"- In tipping mode the distribution keeps each friction-held base in its friction cone "
+                   f"(sliding rows, `analytic.statics`) and reports the sliding facet itself: "
+                   f"{sl['facets_reported']} cases.")
+    return out
+
+
 def _tip_footnote() -> str:
     """What the trajectory table's tipping-margin errors are, relative to what, and why they are large."""
     from .cases import robot_named
@@ -745,7 +776,8 @@ def write_report(out_dir, summary: dict, results: list[dict]) -> Path:
           "tension stays in its limits and, optionally, no base tips) and where a wrench ramp leaves it. The "
           "**simulated** side is a MuJoCo model of the same robot (cables as tendons, bases standing on contact "
           "feet) held by a controller; it reports events (a cable needed below its minimum: *slack*; above its "
-          "maximum: *saturation*; a foot lifting off: *tipping*; no feasible tensions: *infeasible*).", ""]
+          "maximum: *saturation*; a foot lifting off: *tipping*; a friction-held base leaving its place: "
+          "*sliding*; no feasible tensions: *infeasible*).", ""]
     L += ["## Static boundary cases", "",
           "Each case brakes the bases at a random configuration and ramps the wrench the cables must exert, "
           "w(s) = w0 + s d, from the platform's weight w0 along a random direction d. The analytic boundary s* "
@@ -791,7 +823,7 @@ def write_report(out_dir, summary: dict, results: list[dict]) -> Path:
           f"- Measured tipping margins (foot normal force x contact span: N_r d = -m_Cl, N_l d = m_Cr) vs the "
           f"analytic ones at the same state, bases seated: median worst-per-case {_pct(st['tip_margin_rel']['median'])}, "
           f"worst {_pct(st['tip_margin_rel']['worst'])} of the base's weight moment m_b g d / 2 "
-          f"({st['tip_margin_rel']['n']} cases).", ""]
+          f"({st['tip_margin_rel']['n']} cases).", *_sliding_lines(st.get("sliding")), ""]
     L += _elastic_section(summary.get("elastic"))
     L += ["## Trajectory cases (paper pick-and-place, default robot)", "",
           "The planner's Pareto plans should run without events; plans with a shortened second segment "

@@ -83,7 +83,7 @@ import numpy as np
 
 from mcdpr_sim.analytic.boundary import ray_exit, ray_exits
 from mcdpr_sim.analytic.geometry import wrench_matrix
-from mcdpr_sim.analytic.statics import OTHER_FOOT, tipping_moments, tipping_row_name
+from mcdpr_sim.analytic.statics import OTHER_FOOT, base_halfspaces, base_row_names, tipping_row_name
 from mcdpr_sim.control.tension import Mode, distribute
 from mcdpr_sim.robot import Robot
 from mcdpr_sim.sim.events import DEFAULT_THRESHOLDS, Cause
@@ -103,7 +103,7 @@ T_AFTER = {"tipping": 0.05, "classic": 0.4}
 DT = SimOptions().physics.timestep
 #: Classic-mode root search: grid points along [0, s_cable] before bisection.
 N_GRID = 400
-CONTROLLER_CAUSES = (Cause.TIPPING, Cause.SLACK, Cause.SATURATION, Cause.INFEASIBLE)
+CONTROLLER_CAUSES = (Cause.TIPPING, Cause.SLACK, Cause.SATURATION, Cause.INFEASIBLE, Cause.SLIDING)
 #: A second boundary the slow phase runs through (s*_phys) is reached at most at this many s*.
 S_REACH_MAX = 1.6
 #: Held window (units of s*): the platform's baseline pose error just inside the boundary.
@@ -190,8 +190,11 @@ def facet_exits(robot: Robot, rho, pose, w0, d, *, tipping: bool = True) -> list
 
 
 def kind_of(row: str) -> str:
-    """Event kind a constraint row predicts: 'tipping', 'saturation' (upper) or 'slack' (lower)."""
-    return "tipping" if row.endswith("tipping") else "saturation" if row.endswith("upper") else "slack"
+    """Event kind a constraint row predicts: 'tipping', 'sliding' ('<base> slide +x'), 'saturation'
+    (upper) or 'slack' (lower)."""
+    if row.endswith("tipping"):
+        return "tipping"
+    return "sliding" if " slide " in row else "saturation" if row.endswith("upper") else "slack"
 
 
 def _runner_up(exits, rows) -> tuple[float | None, list[str]]:
@@ -212,43 +215,46 @@ def predict_tipping_mode(robot: Robot, rho, pose, w0, d) -> dict:
             "status": ex.status}
 
 
-def _tipping_violation(robot: Robot, rho, pose, w, tau_ref) -> np.ndarray:
-    """(..., 2p): [m_Cl_j, -m_Cr_j] interleaved per base j, of the classic distribution of w (> 0: base j tips)."""
+def _base_violation(robot: Robot, rho, pose, w, tau_ref) -> np.ndarray:
+    """(..., t) G tau - h of the base rows (``statics.base_row_names``: [m_Cl_j, -m_Cr_j] per base j
+    in N m, then H - mu_f N, -H - mu_f N per friction-held base in N) at the classic distribution's
+    tensions for w (> 0: that base tips or slides)."""
     w = np.asarray(w, float)
     batch = w.shape[:-1]
     # Writable copies: the compiled kernels do not take read-only (broadcast) arrays.
     R = np.array(np.broadcast_to(rho, batch + (robot.n_bases,)))
     P = np.array(np.broadcast_to(pose, batch + (3,)))
     tau = distribute(robot, R, P, np.array(w), mode=Mode.CLASSIC, tau_ref=np.array(tau_ref, float)).tau
-    ml, mr = tipping_moments(robot, R, P, tau)
-    return np.stack([ml, -mr], -1).reshape(batch + (2 * robot.n_bases,))
+    hs = base_halfspaces(robot, R, P)
+    return np.einsum("...kq,...q->...k", hs.G, tau) - hs.h
 
 
 def classic_tipping_onset(robot: Robot, rho, pose, w0, d, tau_ref, s_max: float) -> tuple[float, int] | None:
-    """First s in (0, s_max] where the classic distribution tips a base, and the violated
-    row index (2 j: about the left contact, 2 j + 1: about the right); None if it never does."""
+    """First s in (0, s_max] where the classic distribution tips or slides a base, and the violated
+    base row (index into ``statics.base_row_names``); None if it never does."""
     S = np.linspace(0.0, s_max, N_GRID + 1)
-    V = _tipping_violation(robot, rho, pose, w0 + S[:, None] * d, tau_ref).max(-1)
+    V = _base_violation(robot, rho, pose, w0 + S[:, None] * d, tau_ref).max(-1)
     bad = np.flatnonzero(V > 0)
     if bad.size == 0:
         return None
     i = int(bad[0])
     if i == 0:
-        return 0.0, int(np.argmax(_tipping_violation(robot, rho, pose, w0, tau_ref)))
+        return 0.0, int(np.argmax(_base_violation(robot, rho, pose, w0, tau_ref)))
     lo, hi = S[i - 1], S[i]
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if _tipping_violation(robot, rho, pose, w0 + mid * d, tau_ref).max() > 0:
+        if _base_violation(robot, rho, pose, w0 + mid * d, tau_ref).max() > 0:
             hi = mid
         else:
             lo = mid
-    row = int(np.argmax(_tipping_violation(robot, rho, pose, w0 + hi * d, tau_ref)))
+    row = int(np.argmax(_base_violation(robot, rho, pose, w0 + hi * d, tau_ref)))
     return float(hi), row
 
 
 def tipping_row(robot: Robot, row: int) -> str:
-    """Name of tipping row ``row`` of aws.tension_set: contact 'left' (2 j) or 'right' (2 j + 1) of base j."""
-    return tipping_row_name(robot.bases[row // 2].name, "left" if row % 2 == 0 else "right")
+    """Name of base row ``row`` of aws.tension_set: '<base> left|right tipping' (2 j, 2 j + 1), then
+    '<base> slide -x|+x' of the friction-held bases."""
+    return base_row_names(robot)[row]
 
 
 def lifted_foot(row_name: str) -> str:
@@ -257,23 +263,24 @@ def lifted_foot(row_name: str) -> str:
 
 
 def predict_classic_mode(robot: Robot, rho, pose, w0, d, tau_ref) -> dict:
-    """Analytic onset with the classic distribution: the first base tipping or the cable-AWS exit."""
+    """Analytic onset with the classic distribution: the first base tipping or sliding, or the cable-AWS exit."""
     cab = ray_exit(robot, rho, pose, w0, d, tipping=False)
     exits = facet_exits(robot, rho, pose, w0, d, tipping=False)
     s_cab, rows_cab = cab.s_star, sorted(cab.constraints)
     tip = classic_tipping_onset(robot, rho, pose, w0, d, tau_ref, s_cab) if math.isfinite(s_cab) else None
     if tip is not None and tip[0] <= 0.0:
-        return {"s": 0.0, "rows": [tipping_row(robot, tip[1])], "kinds": ["tipping"], "runner_up_s": None,
+        return {"s": 0.0, "rows": [tipping_row(robot, tip[1])], "kinds": [kind_of(tipping_row(robot, tip[1]))],
+                "runner_up_s": None,
                 "runner_up_rows": [], "gap_rel": None, "status": int(cab.status), "standing_at_w0": False}
     if tip is not None:
         s, rows = tip[0], [tipping_row(robot, tip[1])]
-        # Runner-up: another base/side tipping, or the cable exit.
-        viol = _tipping_violation(robot, rho, pose, w0 + s_cab * d, tau_ref)
+        # Runner-up: another base row (tipping, sliding), or the cable exit.
+        viol = _base_violation(robot, rho, pose, w0 + s_cab * d, tau_ref)
         s2, rows2 = s_cab, rows_cab
-        others = [r for r in range(2 * robot.n_bases) if r != tip[1] and viol[r] > 0]
+        others = [r for r in range(viol.shape[-1]) if r != tip[1] and viol[r] > 0]
         for r in others:   # bisection of the other rows' own crossings (rare: two bases tipping together)
             lo, hi = s, s_cab
-            f = lambda x, r=r: _tipping_violation(robot, rho, pose, w0 + x * d, tau_ref)[r]   # noqa: E731
+            f = lambda x, r=r: _base_violation(robot, rho, pose, w0 + x * d, tau_ref)[r]   # noqa: E731
             if f(lo) > 0:
                 s2, rows2 = s, [tipping_row(robot, r)]
                 break
@@ -336,6 +343,8 @@ def _sim_rows(res, ev, robot: Robot) -> tuple[list[str], int | None]:
     if ev.cause == Cause.TIPPING:
         lifted = "left" if ev.detail.startswith("left") else "right"     # events.py: "<side> foot lifted"
         return [tipping_row_name(ev.subject, OTHER_FOOT[lifted])], int(np.searchsorted(t, ev.onset))
+    if ev.cause == Cause.SLIDING:                                        # sim.sliding: "<base> slide ±x: ..."
+        return [ev.detail.split(":")[0].strip()], int(np.searchsorted(t, ev.onset))
     inf = [e for e in res.events if e.cause == Cause.INFEASIBLE]
     e = min(inf, key=lambda e: e.time) if inf else ev
     step = int(e.step)
