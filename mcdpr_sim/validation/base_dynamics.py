@@ -51,6 +51,50 @@ DEFAULT_DISTANCE = 0.3
 SETTLE_S = 0.2
 
 
+def foot_force_errors(robot: Robot, res, planned_accel, j: int, settle_s: float = SETTLE_S):
+    """Measured extreme-foot normal forces of a run against ``ground_reactions`` at the measured
+    configuration and tensions, after ``settle_s``: (a_meas (n, p) m/s^2, errors (n, p) as
+    fractions of each base's weight with the measured, the planned (``planned_accel(t)`` of base
+    j, m/s^2) and no base acceleration, times (n,) s)."""
+    L, names = res.log, res.header["names"]
+    dt = res.header["dt"]
+    # Forces logged at step n held the state at t_n; the acceleration they produced is (v_{n+1} - v_n) / dt.
+    k0, v = int(round((settle_s - L["time"][0]) / dt)), L["rho_dot"]
+    n = len(v) - 1
+    sel = slice(k0, n)
+    a_meas = (v[k0 + 1:] - v[sel]) / dt
+    rho_l, pose_l, tau_l = L["rho"][sel], L["pose"][sel], L["tau"][sel]
+    a_plan = np.zeros_like(a_meas)
+    a_plan[:, j] = [planned_accel(t) for t in L["time"][sel]]
+    feet = L["foot_force"][sel]
+    left, right = feet[:, names["foot_left"]], feet[:, names["foot_right"]]
+    weight = robot.arrays.base_mass * robot.gravity
+
+    def error(acc):
+        gr = ground_reactions(robot, rho_l, pose_l, tau_l, base_accel=acc)
+        return np.maximum(np.abs(left - gr.normal_left), np.abs(right - gr.normal_right)) / weight   # (n, p)
+
+    return a_meas, error(a_meas), error(a_plan), error(None), L["time"][sel]
+
+
+def plan_foot_forces(robot: Robot, plan_path, options: SimOptions = SimOptions()) -> dict:
+    """A plan run on friction-held bases (``run_plan``): its events and the extreme-foot normal
+    forces against the dynamic statics throughout (start and stop of the active base included),
+    as fractions of the base weight: ``dynamic`` (measured base acceleration), ``planned`` (the
+    reference's), ``quasi_static`` (none); ``max_accel_measured`` m/s^2."""
+    from mcdpr_sim.sim.runner import PlanReference, load_checked_plan, run_plan
+
+    j = robot.active_base
+    res = run_plan(robot, plan_path, options=options)
+    ref = PlanReference(robot, load_checked_plan(plan_path, robot), options.base_smooth_s)
+    a_meas, e_dyn, e_plan, e_qs, _ = foot_force_errors(robot, res, lambda t: ref.base_acceleration(t)[j],
+                                                        j, settle_s=res.log["time"][0] + SETTLE_S)
+    return {"robot": robot.name, "plan": str(plan_path), "events": sorted({e.cause.value for e in res.events}),
+            "stop": res.stop.reason, "max_accel_measured": float(np.abs(a_meas[:, j]).max()),
+            "dynamic": float(e_dyn.max()), "planned": float(e_plan.max()), "quasi_static": float(e_qs.max()),
+            "tracking_error_max_m": float(res.tracking_error().max())}
+
+
 def base_start_stop(robot: Robot, rho=DEFAULT_RHO, pose=DEFAULT_POSE, *, distance: float = DEFAULT_DISTANCE,
                     accel: float | None = None, speed: float | None = None,
                     options: SimOptions = SimOptions()) -> dict:
@@ -76,27 +120,8 @@ def base_start_stop(robot: Robot, rho=DEFAULT_RHO, pose=DEFAULT_POSE, *, distanc
                          f"the accel argument); got {accel!r}")
     profile = BaseTrapezoid(float(distance), speed, accel, t_start=SETTLE_S + 0.1)
     res = run_base_motion(robot, rho, pose, profile, options=options)
-    L, names = res.log, res.header["names"]
-    dt = res.header["dt"]
-    # Forces logged at step n held the state at t_n; the acceleration they produced is (v_{n+1} - v_n) / dt.
-    k0, v = int(round(SETTLE_S / dt)), L["rho_dot"]
-    n = len(v) - 1
-    sel = slice(k0, n)
-    a_meas = (v[k0 + 1:] - v[sel]) / dt
-    rho_l, pose_l, tau_l = L["rho"][sel], L["pose"][sel], L["tau"][sel]
-    a_plan = np.zeros_like(a_meas)
-    a_plan[:, j] = [profile.state(t)[2] for t in L["time"][sel]]
-    feet = L["foot_force"][sel]
-    left, right = feet[:, names["foot_left"]], feet[:, names["foot_right"]]
-    weight = robot.arrays.base_mass * robot.gravity
-
-    def error(acc):
-        gr = ground_reactions(robot, rho_l, pose_l, tau_l, base_accel=acc)
-        return np.maximum(np.abs(left - gr.normal_left), np.abs(right - gr.normal_right)) / weight   # (n, p)
-
-    e_dyn, e_plan, e_qs = error(a_meas), error(a_plan), error(None)
+    a_meas, e_dyn, e_plan, e_qs, t = foot_force_errors(robot, res, lambda tt: profile.state(tt)[2], j)
     peak = np.abs(a_meas[:, j]) >= 0.95 * np.abs(a_meas[:, j]).max()
-    t = L["time"][sel]
     ta, _ = profile.phases
     windows = {"start": (profile.t_start, profile.t_start + ta), "stop": (profile.t_end - ta, profile.t_end + 0.1)}
     phases = {}
@@ -107,9 +132,10 @@ def base_start_stop(robot: Robot, rho=DEFAULT_RHO, pose=DEFAULT_POSE, *, distanc
     return {
         "robot": robot.name, "base": b.name, "accel": accel, "speed": speed, "distance": float(distance),
         "hold": list(mjcf.base_holds(robot, options.physics)),
-        "max_accel_measured": float(np.abs(a_meas[:, j]).max()), "weight": weight.tolist(),
+        "max_accel_measured": float(np.abs(a_meas[:, j]).max()),
+        "weight": (robot.arrays.base_mass * robot.gravity).tolist(),
         "dynamic": float(e_dyn.max()), "planned": float(e_plan.max()), "quasi_static": float(e_qs.max()),
         "dynamic_at_peak": float(e_dyn[peak].max()), "quasi_static_at_peak": float(e_qs[peak].max()),
         "phases": phases,
-        "events": sorted({e.cause.value for e in res.events}), "stop": res.stop.reason, "steps": int(n - k0),
+        "events": sorted({e.cause.value for e in res.events}), "stop": res.stop.reason, "steps": int(len(t)),
     }
