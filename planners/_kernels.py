@@ -10,7 +10,12 @@ the large temporaries; ``tests/planners/test_planner_kernels.py`` compares them:
 * ``evaluate_lines``  = ``planners.maps.MarginLines.evaluate_reference`` (margins of given
   points at given times from their lines);
 * ``window_max_rows`` = ``planners.dp.window_max`` (van Herk / Gil-Werman, O(N) per row);
-* ``pair_max``        = ``max_r (V1[i, r] + U2[j, r])`` over all (i, j).
+* ``pair_max``        = ``max_r (V1[i, r] + U2[j, r])`` over all (i, j);
+* ``accel_segment_pass`` = ``planners.accel.segment_values_accel_reference`` (the
+  acceleration-bounded pass over (cell, speed level) states, rows in parallel; tested in
+  ``tests/planners/test_accel_bound.py``);
+* ``accel_path``      = the same recursion over one full path with back-pointers (its value
+  equals a brute-force enumeration, same test file).
 
 Floating point: every kernel performs the same IEEE operations in the same order
 as its numpy reference (sums of three terms left to right, no fused multiply-add:
@@ -285,3 +290,389 @@ def evaluate_lines(a, b, lo, hi, nl, k, x, n_cols):  # pragma: no cover - compil
                 if xt >= lo[kk, j] and xt <= hi[kk, j] and q >= 0:
                     out[t, i, j] = q
     return out
+
+
+# --------------------------------------------------------------------------- acceleration-bounded DP
+# State (cell i, speed level j) stored in diagonal coordinates E[s + JM, j + JM], s = i + j: the
+# predecessors of (i', j') are (s - j, j) on the one diagonal s = i' - j' (``planners.accel``),
+# so each step reads one contiguous row of E per diagonal and takes a window max along it.
+
+
+@numba.njit(cache=True)
+def _accel_step(E, slo, shi, jmp, jmn, ca, gpad, cnt, ni, En, JM, P, G, H, IG, IH,
+                back, boff, bslo, track):  # pragma: no cover - compiled
+    """One step of the (cell, speed level) DP: E (point p-1, |j| <= jmp, live diagonals in
+    [slo, shi]) -> En (point p, |j| <= jmn, jmn <= jmp + ca).
+
+    gpad[i + JM] = stage value of cell i (-inf: forbidden or i outside [0, ni)); cnt[i] = number
+    of finite stage values below cell i. Every entry (s', j'), |j'| <= jmn, of every diagonal s'
+    the next step may read is written (the -inf of a dead predecessor too), so En needs no
+    clearing. With ``track``, writes the predecessor level j + JM of each state to
+    back[boff + (s' - bslo) J + j' + JM]. Returns the new diagonal range (lo, hi), lo > hi: none.
+    The window max along a diagonal is van Herk / Gil-Werman over blocks of 2 ca + 1 (exact; the
+    earliest block entry wins ties), or the whole diagonal when ca >= jmp + jmn.
+    """
+    J = 2 * JM + 1
+    L = min(JM, jmp + ca)
+    n = 2 * L + 1
+    full = ca >= jmp + jmn                       # every window [j' - ca, j' + ca] holds [-jmp, jmp]
+    w = ca
+    sb = 2 * w + 1
+    Mlen = n if full else ((n + 2 * w + sb - 1) // sb) * sb
+    base = L if full else w + L                  # P index of level 0
+    for q in range(Mlen):
+        P[q] = -np.inf
+    nlo, nhi = shi + 2 * jmn + 1, slo - 2 * jmn - 1
+    # The next step reads rows s' in [slo - 2 jmn, shi + 2 jmn] at |j'| <= jmn; entry (s', j') comes
+    # from diagonal s' - 2 j': visit every such diagonal (dead ones write -inf).
+    lo_all = max(slo - 4 * jmn, -JM - 2 * jmn)
+    hi_all = min(shi + 4 * jmn, E.shape[0] - 1 + JM)
+    for s in range(lo_all, hi_all + 1):
+        live = False
+        mx, imx = -np.inf, 0
+        if slo <= s <= shi:
+            for jp in range(-jmp, jmp + 1):
+                x = E[s + JM, jp + JM]
+                P[base + jp] = x
+                if x > mx:
+                    mx, imx = x, jp
+            if mx > -np.inf:
+                a, b = max(s - jmn, 0), min(s + jmn, ni - 1)
+                live = a <= b and cnt[b + 1] > cnt[a]
+        if not live:
+            for jn in range(-jmn, jmn + 1):
+                r = s + 2 * jn + JM
+                if 0 <= r < E.shape[0]:
+                    En[r, jn + JM] = -np.inf
+            continue
+        nlo, nhi = min(nlo, s - 2 * jmn), max(nhi, s + 2 * jmn)
+        if full:
+            for jn in range(-jmn, jmn + 1):
+                r = s + 2 * jn + JM
+                if 0 <= r < E.shape[0]:
+                    v = gpad[s + jn + JM] + mx
+                    En[r, jn + JM] = v
+                    # Live states only: their cells lie in the block the caller sized (reach bounds).
+                    if track and v > -np.inf:
+                        back[boff + (s + 2 * jn - bslo) * J + jn + JM] = imx + JM
+            continue
+        for b0 in range(0, Mlen, sb):            # prefix (G) and suffix (H) max per block
+            m, im = P[b0], b0
+            G[b0], IG[b0] = m, im
+            for q in range(b0 + 1, b0 + sb):
+                if P[q] > m:
+                    m, im = P[q], q
+                G[q], IG[q] = m, im
+            m, im = P[b0 + sb - 1], b0 + sb - 1
+            H[b0 + sb - 1], IH[b0 + sb - 1] = m, im
+            for q in range(b0 + sb - 2, b0 - 1, -1):
+                if P[q] >= m:
+                    m, im = P[q], q
+                H[q], IH[q] = m, im
+        for jn in range(-jmn, jmn + 1):
+            t = jn + L                           # window P[t .. t + 2w]
+            hv, gv = H[t], G[t + sb - 1]
+            r = s + 2 * jn + JM
+            if 0 <= r < E.shape[0]:
+                v = gpad[s + jn + JM] + (hv if hv >= gv else gv)
+                En[r, jn + JM] = v
+                if track and v > -np.inf:
+                    q = IH[t] if hv >= gv else IG[t + sb - 1]
+                    back[boff + (s + 2 * jn - bslo) * J + jn + JM] = q - base + JM
+    return max(nlo, -JM), min(nhi, ni - 1 + JM)
+
+
+@numba.njit(cache=True)
+def _stage_row(a_mu, b_mu, lo_mu, hi_mu, nm, a_nu, b_nu, lo_nu, hi_nu, nn, k, wk, x, y, i0, i1, g, off):  # pragma: no cover
+    """g[i + off] = wk mu_k(i) for i in [i0, i1] where mu >= 0 and nu >= 0, else -inf
+    (``segment_pass``'s stage value, same operations)."""
+    for j in range(i0, i1 + 1):
+        v = -np.inf
+        if x >= lo_mu[k, j] and x <= hi_mu[k, j]:
+            m = np.inf
+            for l in range(nm):
+                m = min(m, a_mu[k, j, l] - b_mu[k, j, l] * x)
+            if m >= 0 and y >= lo_nu[k, j] and y <= hi_nu[k, j]:
+                q = np.inf
+                for l in range(nn):
+                    q = min(q, a_nu[k, j, l] - b_nu[k, j, l] * y)
+                if q >= 0:
+                    v = wk * m
+        g[j + off] = v
+
+
+@numba.njit(cache=True)
+def _count_finite(gpad, JM, N, cnt):  # pragma: no cover - compiled
+    c = 0
+    for i in range(N):
+        cnt[i] = c
+        if gpad[i + JM] > -np.inf:
+            c += 1
+    cnt[N] = c
+
+
+#: Diagonals per tile of the row-wise window max (``_accel_rows_step``): its prefix and suffix
+#: buffers (rows x TILE doubles) stay in the core's cache.
+ACCEL_TILE = 64
+
+
+@numba.njit(cache=True, inline="always")
+def _fmax(a, b):  # pragma: no cover - compiled
+    return a if a > b else b                     # no NaN here: a select the compiler vectorises
+
+
+@numba.njit(cache=True)
+def _accel_rows_step(E, slo, shi, jmp, jmn, ca, gpad, En, JM, G, H, Mf):  # pragma: no cover - compiled
+    """``_accel_step`` with the state stored by level rows, E[j + JM, s + JM] (s = i + j), so the
+    window max over levels is a max of contiguous row pieces (vectorised), diagonals in tiles of
+    ACCEL_TILE. gpad[i + 2 JM] = stage value of cell i (-inf outside [0, ni)). Writes every entry
+    (j', s'), |j'| <= jmn, s' in the returned range. Values are those of ``_accel_step``.
+    """
+    S = E.shape[1]
+    nlo, nhi = max(slo - 2 * jmn, -JM), min(shi + 2 * jmn, S - 1 - JM)
+    for jn in range(-jmn, jmn + 1):              # entries no diagonal of [slo, shi] produces
+        for s2 in range(nlo, min(slo + 2 * jn - 1, nhi) + 1):
+            En[jn + JM, s2 + JM] = -np.inf
+        for s2 in range(max(shi + 2 * jn + 1, nlo), nhi + 1):
+            En[jn + JM, s2 + JM] = -np.inf
+    full = ca >= jmp + jmn
+    bl = 2 * ca + 1
+    off = jmn + ca                               # padded row t = jp + off; level jn's window starts at jn + jmn
+    Mlen = ((2 * jmn + bl + bl - 1) // bl) * bl
+    for s0 in range(slo, shi + 1, ACCEL_TILE):
+        wd = min(ACCEL_TILE, shi + 1 - s0)
+        c0 = s0 + JM
+        if full:
+            for x in range(wd):
+                Mf[x] = -np.inf
+            for jp in range(-jmp, jmp + 1):
+                row = E[jp + JM]
+                for x in range(wd):
+                    Mf[x] = _fmax(Mf[x], row[c0 + x])
+            for jn in range(-jmn, jmn + 1):
+                out = En[jn + JM]
+                o, q = c0 + 2 * jn, s0 + jn + 2 * JM
+                # Columns outside [0, S) are diagonals of cells outside the grid: dropped.
+                for x in range(max(0, -o), min(wd, S - o)):
+                    out[o + x] = gpad[q + x] + Mf[x]
+            continue
+        # van Herk over padded rows t = jp + off (rows outside [-jmp, jmp] are -inf):
+        # output level jn takes rows t in [jn + jmn, jn + jmn + 2 ca], one block length.
+        for t in range(Mlen):
+            jp = t - off
+            inside = -jmp <= jp <= jmp
+            if t % bl == 0:
+                for x in range(wd):
+                    G[t, x] = E[jp + JM, c0 + x] if inside else -np.inf
+            else:
+                if inside:
+                    row = E[jp + JM]
+                    for x in range(wd):
+                        G[t, x] = _fmax(G[t - 1, x], row[c0 + x])
+                else:
+                    for x in range(wd):
+                        G[t, x] = G[t - 1, x]
+        for t in range(Mlen - 1, -1, -1):
+            jp = t - off
+            inside = -jmp <= jp <= jmp
+            if t % bl == bl - 1:
+                for x in range(wd):
+                    H[t, x] = E[jp + JM, c0 + x] if inside else -np.inf
+            else:
+                if inside:
+                    row = E[jp + JM]
+                    for x in range(wd):
+                        H[t, x] = _fmax(H[t + 1, x], row[c0 + x])
+                else:
+                    for x in range(wd):
+                        H[t, x] = H[t + 1, x]
+        for jn in range(-jmn, jmn + 1):
+            t0 = jn + jmn
+            out = En[jn + JM]
+            o, q = c0 + 2 * jn, s0 + jn + 2 * JM
+            for x in range(max(0, -o), min(wd, S - o)):
+                out[o + x] = gpad[q + x] + _fmax(H[t0, x], G[t0 + bl - 1, x])
+    return nlo, nhi
+
+
+@numba.njit(cache=True, parallel=True)
+def accel_segment_pass(a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_nu, nl_nu, n_comp, weight,
+                       order, x_mu, x_nu, cv, ca, start, need_lo, need_hi):  # pragma: no cover - compiled
+    """``planners.accel.segment_values_accel_reference``, one row per segment time (rows in parallel).
+
+    As ``segment_pass`` but over states (cell i, speed level j), |j| <= cv[r], |j' - j| <= ca[r],
+    position step j + j' cells, at rest (j = 0) at the first and last point of ``order``; start:
+    the first point allows cell 0 only. Returns V (R, N): the value at the last point, at rest,
+    exact for cells in [need_lo, need_hi] (states that cannot reach them are dropped; cells
+    outside are -inf or exact).
+    """
+    R = x_mu.shape[0]
+    N = a_mu.shape[1]
+    n = order.shape[0]
+    out = np.full((R, N), -np.inf)
+    # Work grows with the levels cv: interleave the rows so both threads get a share of each size.
+    perm = np.empty(R, np.int64)
+    h = (R + 1) // 2
+    for i in range(R):
+        perm[i] = 2 * i if i < h else 2 * (i - h) + 1
+    for pi in numba.prange(R):
+        r = perm[pi]
+        JM = cv[r]
+        J = 2 * JM + 1
+        S = N + 2 * JM
+        E = np.full((J, S), -np.inf)
+        En = np.full((J, S), -np.inf)
+        gpad = np.full(N + 4 * JM, -np.inf)
+        c = ca[r]
+        bl = 2 * c + 1
+        Mmax = ((2 * JM + 2 * bl) // bl + 1) * bl     # >= Mlen of every step (jmn <= JM)
+        G = np.empty((Mmax, ACCEL_TILE))
+        H = np.empty((Mmax, ACCEL_TILE))
+        Mf = np.empty(ACCEL_TILE)
+        jm = np.empty(n, np.int64)
+        for p in range(n):
+            jm[p] = min(JM, c * p, c * (n - 1 - p))
+        reach = np.zeros(n, np.int64)            # largest displacement (cells) from point p to the last
+        for p in range(n - 2, -1, -1):
+            reach[p] = reach[p + 1] + jm[p] + jm[p + 1]
+        k = order[0]
+        ni = min(n_comp[k], 1) if start else n_comp[k]
+        _stage_row(a_mu, b_mu, lo_mu, hi_mu, nl_mu[k], a_nu, b_nu, lo_nu, hi_nu, nl_nu[k], k, weight[k],
+                   x_mu[r], x_nu[r], 0, ni - 1, gpad, 2 * JM)
+        slo, shi = N, -1
+        for i in range(max(0, need_lo - reach[0]), min(ni - 1, need_hi + reach[0]) + 1):
+            if gpad[i + 2 * JM] > -np.inf:
+                E[JM, i + JM] = gpad[i + 2 * JM]
+                slo, shi = min(slo, i), max(shi, i)
+        jmp = 0
+        for p in range(1, n):
+            if slo > shi:
+                break
+            k = order[p]
+            jmn = jm[p]
+            ni = n_comp[k]
+            # Cells read this step: i' = s + j' with s in [slo, shi], |j'| <= jmn.
+            i0, i1 = max(slo - jmn, 0), min(shi + jmn, ni - 1)
+            for i in range(max(slo - jmn, -2 * JM), min(shi + jmn, N - 1 + 2 * JM) + 1):
+                gpad[i + 2 * JM] = -np.inf
+            _stage_row(a_mu, b_mu, lo_mu, hi_mu, nl_mu[k], a_nu, b_nu, lo_nu, hi_nu, nl_nu[k], k, weight[k],
+                       x_mu[r], x_nu[r], i0, i1, gpad, 2 * JM)
+            slo, shi = _accel_rows_step(E, slo, shi, jmp, jmn, c, gpad, En, JM, G, H, Mf)
+            E, En = En, E
+            jmp = jmn
+            # Exact pruning: a state at cell i can still end in [need_lo, need_hi] only if
+            # need_lo - reach <= i <= need_hi + reach; its diagonal s = i + j lies within jmn of i.
+            slo = max(slo, need_lo - reach[p] - jmn)
+            shi = min(shi, need_hi + reach[p] + jmn)
+            # Shrink to the live diagonals (dead ends of the range cost work, not results).
+            while slo <= shi:
+                live = False
+                for jj in range(-jmn, jmn + 1):
+                    if E[jj + JM, slo + JM] > -np.inf:
+                        live = True
+                        break
+                if live:
+                    break
+                slo += 1
+            while shi >= slo:
+                live = False
+                for jj in range(-jmn, jmn + 1):
+                    if E[jj + JM, shi + JM] > -np.inf:
+                        live = True
+                        break
+                if live:
+                    break
+                shi -= 1
+        if slo <= shi and jmp == 0:
+            for i in range(max(slo, 0), min(shi, N - 1) + 1):
+                out[r, i] = E[JM, i + JM]
+    return out
+
+
+@numba.njit(cache=True)
+def accel_path(g, jm, ca, rest_in, start, JM, back, boff, bslo):  # pragma: no cover - compiled
+    """Best (cell, speed level) path over all K points of one problem, with back-pointers.
+
+    g (K, N) stage values (-inf: forbidden); jm (K,) largest |level| at each point (0 at rest);
+    ca (K,) largest level change into point p; rest_in (K,) the interval into p is a rest
+    (junction or dwell: same cell, level 0 on both sides); start: the cell of point 0 (-1: free).
+    back: predecessor levels (int buffer), point p's block at boff[p] covering diagonals from
+    bslo[p] (sized by the caller from the reach bounds). Returns (value, cells (K,), levels (K,),
+    dead, lo (K,), hi (K,)): value -inf and cells -1 if no path; dead the first point with no
+    live state (-1 if none); [lo, hi] the cells of live states at each point (lo > hi: none).
+    """
+    K, N = g.shape
+    J = 2 * JM + 1
+    E = np.full((N + 2 * JM, J), -np.inf)
+    En = np.full((N + 2 * JM, J), -np.inf)
+    gpad = np.full(N + 2 * JM, -np.inf)
+    cnt = np.zeros(N + 1, np.int64)
+    nb = 6 * J + 8
+    P, G, H = np.empty(nb), np.empty(nb), np.empty(nb)
+    IG, IH = np.empty(nb, np.int64), np.empty(nb, np.int64)
+    cells = np.full(K, -1, np.int64)
+    levels = np.zeros(K, np.int64)
+    alo, ahi = np.full(K, N, np.int64), np.full(K, -1, np.int64)
+    slo, shi = N, -1
+    for i in range(N):
+        if (start < 0 or i == start) and g[0, i] > -np.inf:
+            E[i + JM, JM] = g[0, i]
+            slo, shi = min(slo, i), max(shi, i)
+    alo[0], ahi[0] = slo, shi
+    jmp = 0
+    dead = 0 if slo > shi else -1
+    for p in range(1, K):
+        if slo > shi:
+            if dead < 0:
+                dead = p - 1
+            break
+        if rest_in[p]:                              # same cell, at rest: V_p(i, 0) = g_p(i) + V_{p-1}(i, 0)
+            nlo, nhi = N, -1
+            for i in range(max(slo, 0), min(shi, N - 1) + 1):
+                v = E[i + JM, JM]
+                for c in range(J):
+                    En[i + JM, c] = -np.inf
+                if v > -np.inf and g[p, i] > -np.inf:
+                    En[i + JM, JM] = g[p, i] + v
+                    back[boff[p] + (i - bslo[p]) * J + JM] = JM
+                    nlo, nhi = min(nlo, i), max(nhi, i)
+            slo, shi = nlo, nhi
+            E, En = En, E
+            jmp = 0
+            alo[p], ahi[p] = slo, shi
+            continue
+        jmn = jm[p]
+        for i in range(N):
+            gpad[i + JM] = g[p, i]
+        _count_finite(gpad, JM, N, cnt)
+        slo, shi = _accel_step(E, slo, shi, jmp, jmn, ca[p], gpad, cnt, N, En, JM, P, G, H, IG, IH,
+                               back, boff[p], bslo[p], True)
+        E, En = En, E
+        jmp = jmn
+        nlo, nhi = N, -1
+        for s in range(slo, shi + 1):               # live states and their cells i = s - j
+            for j in range(-jmn, jmn + 1):
+                if E[s + JM, j + JM] > -np.inf:
+                    alo[p], ahi[p] = min(alo[p], s - j), max(ahi[p], s - j)
+                    nlo, nhi = min(nlo, s), max(nhi, s)
+        slo, shi = nlo, nhi
+    if slo > shi and dead < 0:
+        dead = K - 1
+    if dead >= 0:
+        return -np.inf, cells, levels, dead, alo, ahi
+    best, bi = -np.inf, -1
+    for i in range(max(slo, 0), min(shi, N - 1) + 1):
+        v = E[i + JM, JM]
+        if v > best:
+            best, bi = v, i
+    if bi < 0:
+        return -np.inf, cells, levels, K - 1, alo, ahi
+    i, j = bi, 0
+    for p in range(K - 1, -1, -1):
+        cells[p], levels[p] = i, j
+        if p == 0:
+            break
+        s2 = i + j
+        jp = back[boff[p] + (s2 - bslo[p]) * J + j + JM] - JM
+        i, j = i - j - jp, jp
+    return best, cells, levels, -1, alo, ahi

@@ -23,6 +23,7 @@ every (t1, t2) pair as max_r [V1_t1(r) + U2_t2(r)] (``planners.timesets``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -128,6 +129,10 @@ class Scheme:
     index : [K] int grid indices (-1 if infeasible); beta : [K] m rho_2 per point (nan if infeasible).
     mu, nu : [K] margins along beta from the maps (nan if infeasible).
     reason : str, '' when feasible, else which point fails and why.
+    beta_dot, beta_ddot : [K] m/s, m/s^2, or None: with an acceleration bound (``planners.accel``)
+        the knot speeds and the constant acceleration on the interval into each point (the
+        scheme is C1, piecewise quadratic); None for the window DP (piecewise linear).
+    accel_max : m/s^2, the bound the scheme was planned for (inf: none, the paper's model).
     """
 
     times: tuple[float, ...]
@@ -138,6 +143,9 @@ class Scheme:
     mu: np.ndarray
     nu: np.ndarray
     reason: str = field(default="")
+    beta_dot: np.ndarray | None = None
+    beta_ddot: np.ndarray | None = None
+    accel_max: float = math.inf
 
 
 def stage_weights(maps: EfficiencyMaps) -> np.ndarray:
@@ -192,7 +200,13 @@ def diagnose(maps: EfficiencyMaps, mu: np.ndarray, nu: np.ndarray, w: np.ndarray
 
 
 def solve(maps: EfficiencyMaps, times, rho_dot_max: float, dwell: float = 0.0) -> Scheme:
-    """Optimal scheme beta for segment times ``times`` (n_seg,) s (see module docstring)."""
+    """Optimal scheme beta for segment times ``times`` (n_seg,) s (see module docstring).
+
+    Maps built for a finite acceleration bound (``EfficiencyMaps.accel_max``) are solved by the
+    (rho, rho_dot) DP of ``planners.accel`` instead."""
+    if math.isfinite(maps.accel_max):
+        from .accel import solve_accel  # accel builds on this module: imported on use
+        return solve_accel(maps, times, rho_dot_max, maps.accel_max, dwell)
     times = tuple(float(t) for t in times)
     mu, nu = maps.at(times)
     g = np.where(nu >= 0, stage_weights(maps)[:, None] * mu, -np.inf)

@@ -19,6 +19,18 @@ Schema ``mcdpr-sim/plan`` version 1 (SI units, paper frame)::
              wrench [N, N, N m] (required), rho [m per base], rho_dot [m/s per base],
              beta (active base position, m), mu, nu
     checks:  speed_ok, bounds_ok, start_ok (what the planner verified)
+
+With an acceleration bound (``planners.accel``; the robot's active base has a finite
+``accel_max``) the plan also holds ``base_motion`` {model, accel_max m/s^2}, per point
+``beta_dot`` (knot speed, m/s) and ``beta_ddot`` (the constant acceleration on the interval
+into the point, m/s^2; 0 at k = 0 and at rests), and the checks ``accel_ok`` (|beta_ddot| <=
+accel_max and |beta_dot| <= rho_dot_max), ``c1_ok`` (the points follow from the knot speeds:
+beta_k - beta_{k-1} = (beta_dot_{k-1} + beta_dot_k) dt / 2, so the piecewise-quadratic motion is
+C1 and passes through them) and ``rest_ok`` (at rest at the start, the junctions and the end),
+all evaluated by ``check_base_motion`` at every step. ``mu`` is then the worst case over base
+accelerations in [-accel_max, accel_max] (what the DP optimised); ``mu_at_accel`` is the margin
+at the plan's own accelerations (the smaller of those on the intervals either side of the point,
+``margins_at_accel``), and ``margin_ok`` checks mu_at_accel >= mu (up to MARGIN_TOL).
 """
 
 from __future__ import annotations
@@ -32,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from mcdpr_sim import jsonio
+from mcdpr_sim.analytic.aws import capacity_margin
 from mcdpr_sim.robot import Robot
 from mcdpr_sim.robot.errors import InputError
 from mcdpr_sim.robot.tomlfile import decode_utf8, read_file_bytes, short_repr
@@ -46,6 +59,16 @@ SCHEMA_VERSION = 1
 #: scheme: grid schemes meet it exactly up to rounding. The simulator accepts plans with a
 #: looser 1e-6 m/s x dt (``sim.SPEED_TOL``), so every exported plan is accepted.
 SPEED_TOL = 1e-9
+#: Relative slack on |beta_ddot| <= accel_max and |beta_dot| <= rho_dot_max: grid schemes meet them
+#: in whole speed levels; what remains is one rounding of level * quantum and the 1e-9-cell slack of
+#: the speed-level floor (``planners.accel.speed_levels``: at most 2e-9 relative).
+ACCEL_RTOL = 1e-8
+#: Slack (m) on the C1 identity beta_k - beta_{k-1} = (beta_dot_{k-1} + beta_dot_k) dt / 2: both sides
+#: are grid positions (rho_min + i h, h ~ 1e-4 m) up to rounding (~1e-15 m).
+POSITION_TOL = 1e-9
+#: Slack (N) on mu_at_accel >= mu: both are exact margins from the same half-spaces, which the
+#: maps fold and prune in a different order (rounding ~1e-12 N on margins of ~10 N).
+MARGIN_TOL = 1e-9
 #: Decimals (s) of the segment times, total and f1 written: grid times k * t_step carry float
 #: noise (0.1 * 68 = 6.800000000000001); no time grid is finer than 1 ns.
 TIME_DECIMALS = 9
@@ -82,6 +105,56 @@ def _file_sha(path: str) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest() if path and p.is_file() else ""
 
 
+def check_base_motion(beta: np.ndarray, beta_dot: np.ndarray, dt: np.ndarray, rest_in: np.ndarray,
+                      rho_dot_max: float, accel_max: float) -> dict[str, Any]:
+    """Check a piecewise-quadratic base motion at every step (see the module docstring).
+
+    beta [K] m, beta_dot [K] m/s (knot speeds), dt [K] s (interval into each point; 0 at k = 0),
+    rest_in [K] bool (the interval into the point is a junction or dwell: the base rests through it).
+    Returns {accel_ok, c1_ok, rest_ok, beta_ddot [K] m/s^2, max_accel m/s^2, max_speed m/s,
+    c1_error m} with the tolerances ACCEL_RTOL and POSITION_TOL.
+    """
+    beta, u, dt = (np.asarray(x, float) for x in (beta, beta_dot, dt))
+    rest_in = np.asarray(rest_in, bool)
+    K = len(beta)
+    move = (dt > 0) & ~rest_in
+    move[0] = False
+    k = np.flatnonzero(move)
+    acc = np.zeros(K)
+    acc[k] = (u[k] - u[k - 1]) / dt[k]
+    c1 = np.abs(beta[k] - beta[k - 1] - 0.5 * (u[k - 1] + u[k]) * dt[k])
+    held = np.flatnonzero(~move[1:]) + 1                    # rests and zero-length intervals: no motion
+    rest_pts = np.unique(np.concatenate([[0, K - 1], np.flatnonzero(rest_in), np.flatnonzero(rest_in) - 1]))
+    rest_pts = rest_pts[(rest_pts >= 0) & (rest_pts < K)]
+    speed = float(np.abs(u).max(initial=0.0))
+    amax = float(np.abs(acc).max(initial=0.0))
+    return {
+        "accel_ok": bool(amax <= accel_max * (1 + ACCEL_RTOL) and speed <= rho_dot_max * (1 + ACCEL_RTOL)),
+        "c1_ok": bool(np.all(c1 <= POSITION_TOL) and np.all(np.abs(beta[held] - beta[held - 1]) <= POSITION_TOL)),
+        "rest_ok": bool(np.all(u[rest_pts] == 0.0)),
+        "beta_ddot": acc, "max_accel": amax, "max_speed": speed, "c1_error": float(c1.max(initial=0.0)),
+    }
+
+
+def margins_at_accel(robot: Robot, task: Task, rho: np.ndarray, pose: np.ndarray, wrench: np.ndarray,
+                     beta_ddot: np.ndarray) -> np.ndarray:
+    """Capacity margin [K] (Eq. 23, over the task's RWS box) at each point with the active base's
+    acceleration on each side of it: min(mu(a_in), mu(a_out)), a_in = beta_ddot[k] (the interval
+    into k), a_out = beta_ddot[k + 1] (0 after the last point). rho [K, p] m, pose [K, 3],
+    wrench [K, 3] required (N, N, N m), beta_ddot [K] m/s^2. Negative outside the AWS (a plan file
+    holds finite numbers only)."""
+    K = len(rho)
+    box = np.asarray(task.rws_box, float)
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    verts = wrench[:, None, :] + (signs * box)[None] if box.any() else wrench[:, None, :]
+    a_out = np.append(beta_ddot[1:], 0.0)
+    acc = np.zeros((2 * K, robot.n_bases))
+    acc[:, robot.active_base] = np.concatenate([beta_ddot, a_out])
+    mu = np.asarray(capacity_margin(robot, np.concatenate([rho, rho]), np.concatenate([pose, pose]),
+                                    np.concatenate([verts, verts]), base_accel=acc).mu, float)
+    return np.minimum(mu[:K], mu[K:])
+
+
 def plan_dict(robot: Robot, task: Task, samples: PathSamples, scheme: Scheme, rho_step: float,
               label: str = "") -> dict[str, Any]:
     """The plan as plain data (see module docstring). Raises ValueError for an infeasible scheme."""
@@ -99,7 +172,7 @@ def plan_dict(robot: Robot, task: Task, samples: PathSamples, scheme: Scheme, rh
     speed_ok = bool(np.all(np.abs(drho[:, j]) <= b.rho_dot_max * tr.dt + SPEED_TOL))
     bounds_ok = bool(np.all((scheme.beta >= b.rho_min - 1e-12) & (scheme.beta <= b.rho_max + 1e-12)))
     start_ok = bool(abs(scheme.beta[0] - b.rho_min) <= 1e-12)
-    return {
+    plan = {
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,
         "created_by": "planners.export",
@@ -132,6 +205,20 @@ def plan_dict(robot: Robot, task: Task, samples: PathSamples, scheme: Scheme, rh
         },
         "checks": {"speed_ok": speed_ok, "bounds_ok": bounds_ok, "start_ok": start_ok},
     }
+    if scheme.beta_dot is not None:
+        rest_in = np.zeros(K, bool)
+        rest_in[samples.first[1:]] = True
+        chk = check_base_motion(scheme.beta, scheme.beta_dot, tr.dt, rest_in, b.rho_dot_max, scheme.accel_max)
+        plan["base_motion"] = {"model": "piecewise quadratic: constant acceleration per interval, C1, at rest at "
+                               "the start, the junctions and the end", "accel_max": float(scheme.accel_max)}
+        plan["points"]["beta_dot"] = np.asarray(scheme.beta_dot, float).tolist()
+        plan["points"]["beta_ddot"] = chk["beta_ddot"].tolist()
+        mu_a = margins_at_accel(robot, task, rho, tr.pose, tr.wrench, chk["beta_ddot"])
+        plan["points"]["mu_at_accel"] = mu_a.tolist()
+        plan["units"].update(beta_dot="m/s", beta_ddot="m/s^2", mu_at_accel="N (mixed N, N m: Eq. 23)")
+        plan["checks"].update(accel_ok=chk["accel_ok"], c1_ok=chk["c1_ok"], rest_ok=chk["rest_ok"],
+                              margin_ok=bool(np.all(mu_a >= scheme.mu - MARGIN_TOL)))
+    return plan
 
 
 def write_plan(path: str | Path, plan: dict[str, Any]) -> Path:

@@ -25,6 +25,13 @@ test (``_on_envelope``). ``lines_reference`` is the numpy definition of the fold
 both stages; ``_lines`` runs the compiled ``planners._kernels.fold_lines``
 (bit-identical, tested), and ``MarginLines.evaluate`` the compiled evaluation.
 
+Base acceleration: with a finite ``accel_max`` A on the active base the AWS is taken at the
+worst base acceleration in [-A, A] (``_aws_halfspaces``: the d'Alembert force -m_b a_b at the
+base's cog enters the tipping and sliding rows; the half-spaces' normals do not depend on a_b
+and their offsets are affine in it, so the worst case of each offset is min(o(+A), o(-A)), and
+mu the minimum over the interval), since the acceleration-bounded schemes (``planners.accel``)
+use accelerations in that interval. A = inf keeps the paper's quasi-static maps (a_b = 0).
+
 Grid: rho_2 = rho_min + i h with h = ``exact_rho_step`` (every speed-bound window a
 whole number of cells) unless the task or the caller gives a step.
 """
@@ -203,10 +210,9 @@ def _work(sl: slice):
     rho = np.broadcast_to(J["rho_fixed"], (len(k), len(J["rho_fixed"]))).copy()
     rho[:, J["j"]] = J["grid"][r]
     pose = J["pose"][k]
-    A = aws(J["robot"], rho, pose)
-    mu = _lines(A.halfspaces.normals, A.halfspaces.offsets, A.status, J["c"][k], J["e"][k], J["rws_box"],
-                J["x_mu"], 2)
-    del A
+    normals, offsets, status = _aws_halfspaces(J["robot"], rho, pose, J["j"], J["accel_max"])
+    mu = _lines(normals, offsets, status, J["c"][k], J["e"][k], J["rws_box"], J["x_mu"], 2)
+    del normals, offsets, status
     # nu only matters where the wrench is feasible at some grid time: skip the ATS elsewhere.
     need = mu[2] <= mu[3]
     C = len(k)
@@ -221,6 +227,33 @@ def _work(sl: slice):
         for dst, src in zip(nu, part):
             dst[need] = src
     return sl, mu, nu
+
+
+def _aws_halfspaces(robot: Robot, rho: np.ndarray, pose: np.ndarray, j: int, accel_max: float):
+    """AWS half-spaces (normals (C, L, 3), offsets (C, L), status (C,)) at configurations rho (C, p),
+    pose (C, 3): quasi-static (a_b = 0) for accel_max = inf, else the worst case over active-base
+    accelerations a_b in [-accel_max, accel_max] (m/s^2).
+
+    The worst case is exact: the normals do not depend on a_b and the offsets are affine in it
+    (``mcdpr_sim.analytic.aws.aws``), so min over the interval of each offset is
+    min(o_l(+A), o_l(-A)), and the set of wrenches feasible for every a_b in the interval is
+    AWS(+A) cap AWS(-A) (tensions for +A and -A combine convexly into tensions for any a_b between:
+    the constraints are linear in (tau, a_b)). Its margin is min(mu(+A), mu(-A)) = min_a mu(a).
+    """
+    if math.isinf(accel_max):
+        A = aws(robot, rho, pose)
+        return A.halfspaces.normals, A.halfspaces.offsets, A.status
+    acc = np.zeros_like(rho)
+    acc[:, j] = accel_max
+    hi = aws(robot, rho, pose, base_accel=acc)
+    lo = aws(robot, rho, pose, base_accel=-acc)
+    n_hi, n_lo = hi.halfspaces.normals, lo.halfspaces.normals
+    used = np.isfinite(hi.halfspaces.offsets) & np.isfinite(lo.halfspaces.offsets)
+    if not np.array_equal(np.where(used[..., None], n_hi, 0.0), np.where(used[..., None], n_lo, 0.0)):
+        raise RuntimeError("analytic.aws: half-space normals changed with base_accel; the worst case over "
+                           "[-accel_max, accel_max] is then not min(o(+A), o(-A)) (planners.maps)")
+    status = np.where(hi.status == Status.OK, lo.status, hi.status)
+    return n_hi, np.minimum(hi.halfspaces.offsets, lo.halfspaces.offsets), status
 
 
 def _compact(a: np.ndarray, b: np.ndarray, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -262,6 +295,9 @@ class EfficiencyMaps:
     active : int, index of the active base; rho_fixed [p] m the other bases' positions.
     n_configurations : int, configurations at which the AWS/ATS were computed.
     step : m, the grid step (rho_grid[i] = rho_min + i * step).
+    accel_max : m/s^2, the active base's acceleration bound A: mu is the worst case over base
+        accelerations in [-A, A] and the DP bounds the acceleration (``planners.accel``);
+        inf: the paper's quasi-static model (a_b = 0, window DP).
     """
 
     rho_grid: np.ndarray
@@ -273,6 +309,7 @@ class EfficiencyMaps:
     rho_fixed: np.ndarray
     n_configurations: int
     step: float = 0.0
+    accel_max: float = math.inf
 
     @property
     def rho_step(self) -> float:
@@ -372,6 +409,9 @@ MAX_CONFIGURATIONS = 2e7          # ~2 minutes of AWS/ATS on one core
 MAX_MAP_BYTES = 4 * 2**30         # the assembled lines plus the per-batch results
 MAX_TIMESET_CELLS = 5e9           # (path point, time, rho_2 cell) updates: ~40 s
 MAX_TIMESET_BYTES = 2 * 2**30
+#: Cost of one (cell, speed level) state update of the acceleration-bounded time sets relative to a
+#: window-DP cell update (measured on this machine: ~1.8 ns vs ~8 ns).
+ACCEL_STATE_COST = 0.25
 #: Lines kept per map cell after pruning, for the memory estimate (measured 5-7 for mu and 2-3 for
 #: nu on the shipped robots; the estimate is an order of magnitude, not a bound).
 EST_LINES_MU, EST_LINES_NU = 8, 4
@@ -420,6 +460,17 @@ def estimate_work(robot: Robot, task: Task, rho_step: float | None = None, reach
     ts_cells = float(sum(seg.n_points * n * N for seg, n in zip(task.segments, times)))
     ts_bytes = float(sum(8.0 * n * (2 * N + seg.n_points) for seg, n in zip(task.segments, times))
                      + 9.0 * math.prod(times))
+    if math.isfinite(b.accel_max):
+        # The acceleration-bounded DP (planners.accel) updates (cell, speed level) states, 2 c_v + 1
+        # levels per cell (c_v = floor(v dt / 2 h)), each ~ACCEL_STATE_COST of a window-DP cell update;
+        # each of its threads holds two state arrays of levels x cells.
+        ts_cells, j_max = 0.0, 1.0
+        for i, seg in enumerate(task.segments):
+            T = task.time_grid(i)
+            lv = 2.0 * np.floor(b.rho_dot_max * T / max(seg.n_points - 1, 1) / (2.0 * h) + 1e-9) + 1.0
+            ts_cells += float(seg.n_points * N * lv.sum()) * ACCEL_STATE_COST
+            j_max = max(j_max, float(lv.max(initial=1.0)))
+        ts_bytes += 2 * 2 * 8.0 * j_max * N
     exact = rho_step is None and task.rho_step is None
     return WorkEstimate(rho_step=h, rho_cells=N, n_points=K, configurations=C, map_bytes=map_bytes,
                         timeset_cells=ts_cells, timeset_bytes=ts_bytes, exact=exact)
@@ -461,7 +512,8 @@ def check_work(robot: Robot, task: Task, rho_step: float | None = None, reachabl
 
 
 def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reachable: bool = True,
-               workers: int = 2, chunk: int = 8192, progress=None) -> EfficiencyMaps:
+               workers: int = 2, chunk: int = 8192, progress=None,
+               accel_max: float | None = None) -> EfficiencyMaps:
     """Compute the efficiency-map lines for a task (see module docstring).
 
     Parameters
@@ -475,6 +527,9 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
     workers : processes (fork; 1 = in this process).
     chunk : configurations per batch (memory: ~chunk * 156 * 3 * 8 bytes per worker).
     progress : optional callable(n_done) called after each batch.
+    accel_max : m/s^2, the active base's acceleration bound (default: the robot's
+        ``Base.accel_max``; inf: quasi-static maps). Finite: the AWS is the worst case over base
+        accelerations in [-accel_max, accel_max] (``_aws_halfspaces``; twice the AWS work).
 
     Raises PlanSizeError (``check_work``) before allocating anything when the grid is too large.
     """
@@ -493,6 +548,7 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
     kk = np.repeat(np.arange(K), n_comp)
     rr = np.concatenate([np.arange(n) for n in n_comp])
     j = robot.active_base
+    A = check_accel_max(robot, accel_max)
     rho_fixed = robot.default_rho()
     c, e = samples.wrench_affine()
     v = samples.twist_affine()
@@ -502,7 +558,7 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
     rws_box, rts_box = np.array(task.rws_box), np.array(task.rts_box)
 
     job = dict(robot=robot, kk=kk, rr=rr, grid=grid, rho_fixed=rho_fixed, j=j, pose=samples.pose, c=c, e=e,
-               v=v, rws_box=rws_box, rts_box=rts_box, x_mu=x_mu, x_nu=x_nu)
+               v=v, rws_box=rws_box, rts_box=rts_box, x_mu=x_mu, x_nu=x_nu, accel_max=A)
     slices = [slice(i, min(i + chunk, len(kk))) for i in range(0, len(kk), chunk)]
     results = []
     global _JOB
@@ -539,4 +595,22 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
         return MarginLines(a, b, lo, hi, power, x_range, n_lines)
 
     return EfficiencyMaps(rho_grid=grid, samples=samples, mu=assemble(1, 2, x_mu), nu=assemble(2, 1, x_nu),
-                          n_computed=n_comp, active=j, rho_fixed=rho_fixed, n_configurations=len(kk), step=h)
+                          n_computed=n_comp, active=j, rho_fixed=rho_fixed, n_configurations=len(kk), step=h,
+                          accel_max=A)
+
+
+def check_accel_max(robot: Robot, accel_max: float | None = None) -> float:
+    """The acceleration bound (m/s^2) to plan with: ``accel_max`` or the active base's
+    ``accel_max``; InputError unless it is > 0 (inf allowed: the paper's quasi-static model)."""
+    b = robot.bases[robot.active_base]
+    A = b.accel_max if accel_max is None else accel_max
+    try:
+        A = float(A)
+    except (TypeError, ValueError):
+        A = math.nan
+    if not A > 0:
+        raise InputError(f"{robot.source + ': ' if robot.source else ''}bases[{robot.active_base}].accel_max = "
+                         f"{accel_max if accel_max is not None else b.accel_max!r}: the acceleration bound of base "
+                         f"{b.name!r} must be > 0 m/s^2; give a positive bound, or leave it out (inf) for the "
+                         "paper's quasi-static model")
+    return A

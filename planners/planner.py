@@ -8,6 +8,7 @@ message names the failing path points and why (never an empty result).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -18,7 +19,14 @@ from mcdpr_sim.robot.description import require_supported
 from mcdpr_sim.robot.errors import InputError
 
 from .dp import Scheme, solve
-from .maps import EfficiencyMaps, PlanSizeError, WorkEstimate, build_maps, check_work
+from .maps import (
+    EfficiencyMaps,
+    PlanSizeError,
+    WorkEstimate,
+    build_maps,
+    check_accel_max,
+    check_work,
+)
 from .pareto import Front, Solution, front, select
 from .task import Task, TaskFileError, check_time_grid, require_plannable
 from .timesets import TimeSets, time_sets
@@ -86,7 +94,8 @@ def check_plannable(robot: Robot, task: Task, *, rho_step: float | None = None) 
     """Raise an InputError (naming the field and the fix) unless ``plan_task`` can solve this robot
     and task within the size limits; cheap (no map is computed). Returns the work estimate.
 
-    Checks: the robot is supported (4 cables, ``require_supported``) and has an active base; the task
+    Checks: the robot is supported (4 cables, ``require_supported``) and has an active base whose
+    ``accel_max`` is > 0 (``maps.check_accel_max``; finite: the points must be uniform in time); the task
     has two segments (``require_plannable``) and a usable time grid (``check_time_grid``, again:
     ``--quick`` replaces t_step); the maps and time sets fit the limits (``maps.check_work``); the
     path stays in the workspace (``check_workspace``).
@@ -96,9 +105,15 @@ def check_plannable(robot: Robot, task: Task, *, rho_step: float | None = None) 
         src = f"{robot.source}: " if robot.source else ""
         raise PlanningError(f"{src}robot {robot.name!r} has no active base: nothing to plan (all bases passive); "
                             "set role = 'active' on one base")
+    A = check_accel_max(robot)
     try:
         require_plannable(task)
         check_time_grid(task)
+        if math.isfinite(A) and task.sampling != "time":
+            raise TaskFileError(f"time.sampling: {task.sampling!r} spaces the path points unevenly in time, but "
+                                f"the acceleration bound of base {robot.bases[robot.active_base].name!r} "
+                                f"(accel_max = {A:g} m/s^2) is planned on points uniform in time; use "
+                                "sampling = \"time\"")
         est = check_work(robot, task, rho_step)
     except (TaskFileError, PlanSizeError) as exc:        # name the task file, as its loader does
         raise type(exc)(f"{task.source}: {exc}" if task.source else str(exc)) from None

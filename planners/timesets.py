@@ -22,6 +22,7 @@ f2 itself need not be monotone, so it is not asserted.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,11 +155,21 @@ def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarr
     t1 = task.time_grid(0) if t1 is None else np.asarray(t1, float)
     t2 = task.time_grid(1) if t2 is None else np.asarray(t2, float)
     grid_index(t1, task.t_step), grid_index(t2, task.t_step)   # fail early: the front compares k, not t
-    V1 = segment_values(maps, 0, t1, rho_dot_max, forward=True, start=True)
-    U2 = segment_values(maps, 1, t2, rho_dot_max, forward=False)
-    wd = int(window_cells(rho_dot_max * task.dwell, maps.rho_step))
-    if wd:
-        U2 = _k.window_max_rows(U2, np.full(len(t2), wd, np.int64))
+    if math.isfinite(maps.accel_max):
+        # Acceleration bound: the base rests at the pick point (and through its dwell), so the
+        # segments still couple through rho_2 alone (``planners.accel``).
+        from .accel import segment_values_accel
+        V1 = segment_values_accel(maps, 0, t1, rho_dot_max, maps.accel_max, forward=True, start=True)
+        # Only cells where some t1 ends segment 1 feasibly matter (pair_max): prune the others.
+        ends = np.flatnonzero(np.isfinite(V1).any(0))
+        need = (int(ends[0]), int(ends[-1])) if ends.size else (0, -1)
+        U2 = segment_values_accel(maps, 1, t2, rho_dot_max, maps.accel_max, forward=False, need=need)
+    else:
+        V1 = segment_values(maps, 0, t1, rho_dot_max, forward=True, start=True)
+        U2 = segment_values(maps, 1, t2, rho_dot_max, forward=False)
+        wd = int(window_cells(rho_dot_max * task.dwell, maps.rho_step))
+        if wd:
+            U2 = _k.window_max_rows(U2, np.full(len(t2), wd, np.int64))
     f2 = _k.pair_max(V1, U2)                           # max_r V1[i, r] + U2[j, r]
     feasible = np.isfinite(f2)
     transition = np.array([t2[np.argmax(row)] if row.any() else np.nan for row in feasible])
