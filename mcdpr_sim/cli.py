@@ -383,16 +383,17 @@ def cmd_simulate(a) -> int:
     if robot is None:                        # the plan records its robot
         robot = _robot_of_plan(a.plan)
     from mcdpr_sim.sim.events import Cause
-    from mcdpr_sim.sim.runner import SimOptions, load_checked_plan, run_plan
+    from mcdpr_sim.sim.runner import load_checked_plan, run_plan
 
     load_checked_plan(a.plan, robot)         # a refused plan: its error before the backend check
+    options = _sim_options(a, robot)
     LOG.info("simulate: plan %s, robot %s (%s), log %s", a.plan, robot.name, robot.source, out)
     if video is not None:                    # no GL library at all: say so before the run, not after
         from mcdpr_sim.render.offscreen import require_libraries
         require_libraries(a.gl)
     _warm_up(a, ("analytic", "control"))
     t0 = time.perf_counter()
-    res = run_plan(robot, a.plan, out=None, options=SimOptions(cable_model=a.cables))
+    res = run_plan(robot, a.plan, out=None, options=options)
     LOG.info("simulate: model built and %d steps simulated (%s cables) in %.1f s (loop %.1f s, controller %.1f s, "
              "post-processing %.1f s)", len(res.log["time"]), res.header["cable_model"], time.perf_counter() - t0,
              res.timings.get("loop_s", 0.0), res.timings.get("controller_s", 0.0),
@@ -419,6 +420,21 @@ def cmd_simulate(a) -> int:
     if save_error:
         raise UsageError(save_error)
     return 1 if any(e.cause == Cause.INSTABILITY for e in res.events) else 0
+
+
+def _sim_options(a, robot):
+    """SimOptions of ``--cables`` and ``--bases`` (None: the robot file's choices), checked against
+    the robot before anything runs (``--bases friction`` needs every base's friction)."""
+    import dataclasses
+
+    from mcdpr_sim import mjcf
+    from mcdpr_sim.sim.runner import SimOptions
+
+    opts = SimOptions(cable_model=a.cables)
+    if getattr(a, "bases", None):
+        opts = dataclasses.replace(opts, physics=dataclasses.replace(opts.physics, base_hold=a.bases))
+    mjcf.base_holds(robot, opts.physics)
+    return opts
 
 
 def cmd_render(a) -> int:
@@ -482,7 +498,7 @@ def cmd_view(a) -> int:
 
     install_warning_handler()
     if target.suffix.lower() == ".json":
-        from mcdpr_sim.sim.runner import SimOptions, load_checked_plan, run_plan
+        from mcdpr_sim.sim.runner import load_checked_plan, run_plan
 
         robot = robot or _robot_of_plan(a.target)
         load_checked_plan(a.target, robot)
@@ -490,7 +506,7 @@ def cmd_view(a) -> int:
         _warm_up(a, ("analytic", "control"))
         LOG.warning("view: running %s in closed loop first (a few seconds)", a.target)
         t0 = time.perf_counter()
-        res = run_plan(robot, a.target, out=None, options=SimOptions(cable_model=a.cables))
+        res = run_plan(robot, a.target, out=None, options=_sim_options(a, robot))
         LOG.info("view: %d steps simulated in %.1f s", len(res.log["time"]), time.perf_counter() - t0)
         log, title = res.log, f"{a.target}: closed-loop run, {res.stop.reason}, {len(res.events)} events"
     else:
@@ -509,15 +525,54 @@ def cmd_view(a) -> int:
 
 
 def cmd_validate(a) -> int:
+    from mcdpr_sim.validation import campaign, engine
+
+    shard = campaign.parse_shard(a.shard) if a.shard is not None else None    # bad input: before anything
+    if a.merge and (shard is not None or a.scheduler is not None):
+        raise UsageError("--merge runs no case (it builds the report from OUT/cases alone): drop "
+                         + ("--shard" if shard is not None else "--scheduler"))
     out = _output_folder(a.out, "--out")
+    if a.merge:
+        summary = campaign.merge_campaign(out, quick=True if a.quick else None)
+        LOG.info("validate: merged %d shards of %s", summary["engine"]["merged_shards"], out)
+        return _print_validation(a, out, summary)
+    if a.scheduler is not None:
+        n = engine.check_scheduler(a.scheduler)      # unreachable: one line, before anything starts
+        if n == 0:
+            LOG.warning("validate: the scheduler at %s has no workers yet: the cases wait until one joins "
+                        "(`dask worker %s`)", a.scheduler, a.scheduler)
+        LOG.info("validate: the scheduler at %s has %d workers", a.scheduler, n)
+        out = out.resolve()                          # the workers elsewhere need not share this cwd
     from mcdpr_sim.validation import run_campaign
+
+    _warm_up(a)                     # before the workers start: they load the compiled cache
+    LOG.info("validate: %s campaign, output under %s", "quick" if a.quick else "full", out)
+    where = {k: v for k, v in (("scheduler", a.scheduler), ("shard", shard)) if v is not None}
+    t0 = time.perf_counter()
+    try:
+        summary = run_campaign(out, quick=a.quick, workers=a.workers, progress=not a.quiet, **where)
+    except KeyboardInterrupt:       # Ctrl-C: the engine cancelled the tasks and closed the cluster
+        print(f"mcdpr: validate: interrupted; the finished cases are kept in {out / 'cases'}: run the same "
+              "command again to go on", file=sys.stderr)
+        return 130                  # 128 + SIGINT, what a shell shows for a command stopped by Ctrl-C
+    LOG.info("validate: campaign done in %.1f s; wrote %s", time.perf_counter() - t0, out)
+    if "shard" in summary:          # a shard writes cases, not the report
+        if a.json:
+            _emit(jsonio.dumps(summary, indent=2))
+        else:
+            (i, n), c = summary["shard"], summary["cache"]
+            crashed = f", {summary['crashed']} crashed" if summary["crashed"] else ""
+            _emit(f"validation: shard {i}/{n}: {summary['cases']} of {summary['of']} cases in {out / 'cases'} "
+                  f"({c['loaded']} loaded, {c['recomputed']} computed{crashed}); when every shard is done: "
+                  f"mcdpr validate --merge --out {a.out}")
+        return 0
+    return _print_validation(a, out, summary)
+
+
+def _print_validation(a, out: Path, summary: dict) -> int:
+    """The summary of a campaign on stdout: JSON with --json, else the table and one line."""
     from mcdpr_sim.validation.report import console_summary
 
-    _warm_up(a)                     # before the workers fork: they share the compiled cache
-    LOG.info("validate: %s campaign, output under %s", "quick" if a.quick else "full", out)
-    t0 = time.perf_counter()
-    summary = run_campaign(out, quick=a.quick, workers=a.workers, progress=not a.quiet)
-    LOG.info("validate: campaign done in %.1f s; wrote %s", time.perf_counter() - t0, out)
     if a.json:                      # for scripts: the summary alone, strict JSON (also in OUT/summary.json)
         _emit(jsonio.dumps(summary, indent=2))
     else:
@@ -650,6 +705,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cables", choices=["ideal", "elastic"],
                    help="cable model: ideal force sources or winch-driven elastic cables (default: the robot "
                         "file's cable_model)")
+    p.add_argument("--bases", choices=["auto", "rigid", "friction"],
+                   help="base holds: rigid (brakes and a position servo, the paper's model), friction (Coulomb "
+                        "feet, a wheel drive with force and traction limits) or auto (default: friction where "
+                        "the robot file gives a base 'friction')")
     p.add_argument("--video", help="also render an MP4 here")
     _add_video_options(p)
     p.set_defaults(fn=cmd_simulate)
@@ -663,22 +722,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(fn=cmd_render)
 
     p = sub.add_parser("view", help="look at a plan or a log in MuJoCo's interactive viewer (needs a display)",
-                       description="Open MuJoCo's viewer on a plan (the closed-loop controller runs live, in "
-                                   "real time) or on a log (replayed). Needs a display; headless it says so "
-                                   "and exits with status 2.")
+                       description="Open MuJoCo's viewer on a plan (run first in closed loop, as `mcdpr "
+                                   "simulate` runs it, then played in real time) or on a log (replayed). Needs "
+                                   "a display; headless it says so and exits with status 2.")
     p.add_argument("target", help="a plan file (.json, from `mcdpr plan`) or a simulation log (.npz)")
     p.add_argument("--robot", help="robot name or .toml (default: the one the plan or log records)")
-    p.add_argument("--cables", choices=["ideal", "elastic"], help="cable model of a live plan run "
+    p.add_argument("--cables", choices=["ideal", "elastic"], help="cable model of a plan's run "
                                                                   "(default: the robot file's)")
+    p.add_argument("--bases", choices=["auto", "rigid", "friction"],
+                   help="base holds: rigid (brakes and a position servo, the paper's model), friction (Coulomb "
+                        "feet, a wheel drive with force and traction limits) or auto (default: friction where "
+                        "the robot file gives a base 'friction')")
     p.add_argument("--speed", type=_speed, default=1.0, help="playback speed, x real time (default 1)")
     p.set_defaults(fn=cmd_view)
 
     p = sub.add_parser("validate", help="validation campaign: predicted margins vs simulated events, report",
-                       description="Static boundary and trajectory campaigns over several robots; parallel, "
-                                   "restartable; report under OUT.")
+                       description="Static boundary and trajectory campaigns over several robots; parallel "
+                                   "(a Dask LocalCluster, or --scheduler), restartable (Ctrl-C stops with status "
+                                   "130 and keeps the finished cases), shardable (--shard, then --merge); report "
+                                   "under OUT.")
     p.add_argument("--out", default=str(RENDERS / "validation"), help="output folder")
     p.add_argument("--quick", action="store_true", help="a representative subset (about a minute)")
-    p.add_argument("--workers", type=_count, help="processes, a whole number >= 1 (default: all cores)")
+    p.add_argument("--workers", type=_count, help="processes, a whole number >= 1 (default: all cores): 1 runs "
+                                                  "the cases in this process, more on a Dask LocalCluster")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run the cases on the Dask cluster at ADDRESS (e.g. "
+                                                          "tcp://host:8786, from `dask scheduler`); OUT must be on a "
+                                                          "filesystem every worker sees, at the same path")
+    p.add_argument("--shard", metavar="I/N", help="run only shard I of N (the cases whose index is I modulo N) "
+                                                  "and write them to OUT/cases, no report; then --merge")
+    p.add_argument("--merge", action="store_true", help="after every shard has run: build summary.json and "
+                                                        "report.md from OUT/cases alone, running nothing")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (for scripts) instead of the "
                                                        "table and summary line; it is in OUT/summary.json either way")
     p.set_defaults(fn=cmd_validate)

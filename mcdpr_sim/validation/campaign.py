@@ -1,15 +1,49 @@
-"""The validation campaign: build the cases, run them in parallel (cached), summarise, report.
+"""The validation campaign: build the cases, run them (cached, on a Dask cluster), summarise, report.
 
-``run_campaign(out_dir, quick=False, workers=None, progress=True, size=None, groups=GROUPS) -> dict``
-writes under ``out_dir`` (default ``renders/validation``):
+``run_campaign(out_dir, quick=False, workers=None, progress=True, size=None, groups=GROUPS,
+scheduler=None, shard=None) -> dict`` writes under ``out_dir`` (default ``renders/validation``):
 
 * ``cases/<key>.json``: one finished case (``cases.case_key``: a hash of its inputs,
   its robot file and the code version). A restarted campaign loads these and runs
   only the missing ones; a changed input or source file gives a new key.
+* ``cases/<key>.claim``: while a case runs, who runs it (``try_claim``; below).
 * ``plans/``: the plans of the trajectory campaign (planner output, re-exported
   short-time variants).
+* ``campaign.json``: the campaign's definition (size, groups, seed, every case and its key),
+  which ``merge_campaign`` rebuilds the report from.
 * ``summary.json``, ``report.md`` and the PNG figures (``report``), each written to a
   temporary file in the same folder and renamed, so a killed run never leaves one half written.
+
+Where the cases run (``engine``): ``workers`` = 1 in this process, in order, without Dask
+(deterministic; tests and debugging); more, a ``LocalCluster`` of that many processes (default:
+every core); ``scheduler`` (an address), an existing Dask cluster of any size. One task per case;
+results stream back as they finish and the results are the same, case by case, whichever runs
+them. The worker writes the case's file itself and the client checks it (``check_cached``), writing
+the result it received if the file is not there (a worker that could not write). Ctrl-C cancels
+the tasks and closes the cluster; every case already written stays, and a rerun loads it. A
+worker whose code or robot files are not the client's (its ``case_key`` of a case differs) returns
+an error for the case instead of a result filed under a key that does not describe it.
+Scripts that run a LocalCluster need ``if __name__ == "__main__":`` (the workers are spawned
+processes, which import the main module).
+
+Claims: before a case runs, its worker creates ``cases/<key>.claim`` (``O_CREAT | O_EXCL``: one
+creator wins) holding host, pid, process start time and time, checks the cache again, runs,
+writes the result and removes the claim. A case another live campaign has claimed is not run
+twice: the campaign waits for its file (polls the cache every ``CLAIM_POLL_S``) and loads it, so
+two campaigns in one folder (two terminals, two hosts on a shared filesystem) share the work. A
+claim is stale, and taken over, when its process is gone (same host: no process with that pid and
+start time), when it is older than ``STALE_CLAIM_S`` (other hosts: their processes cannot be
+seen), when it is unreadable and older than ``CLAIM_WRITE_S`` (its writer died mid-write), or
+when it is this campaign's own (a token per ``run_cases`` call): a task that Dask runs again because
+its worker died, on whatever host.
+
+Shards, for batch systems that run commands, not a scheduler: ``shard=(i, n)`` runs only the
+cases with index % n == i in the campaign's (deterministic) case list, writes their files, and
+no report; ``merge_campaign(out_dir)`` then builds ``summary.json`` and ``report.md`` from
+``campaign.json`` and the cache alone, and refuses (``CampaignError``: one line naming how many
+cases are missing and the shard command to run) until every case is there. Every shard plans
+the trajectory cases itself; the planner is deterministic, so the plans, and their keys, are
+the same in every shard.
 
 The cache is not trusted (``check_cached``). A file is used only if it is a JSON
 object whose ``key`` is its file stem, whose ``case`` rebuilds the very case asked
@@ -19,16 +53,17 @@ the producers write NaN or Infinity) and whose derived fields agree with the fie
 they are derived from (``_consistency``). A cached crash (an ``"error"`` result) is
 retried. Anything else is recomputed, one stderr line per rejected file says why,
 and ``summary["cache"]`` counts them: ``{"loaded", "recomputed", "rejected": {reason:
-count}, "temp_files_removed"}``. A freshly computed result that fails its own schema
+count}, "temp_files_removed"}``, and ``"waited"`` (of the recomputed, those another campaign
+ran and this one loaded) when there were any. A freshly computed result that fails its own schema
 becomes an error result (reported, and retried on the next run), so producers and
 schema cannot drift apart silently.
 
 Stale temporary files: at the start of a campaign, files of the ``jsonio.write_atomic``
 pattern (``.<name>.<8 random characters>.tmp``) older than ``STALE_TMP_S`` (1 hour) are
-deleted from the output folder, ``cases/`` and ``plans/``; nothing else is ever deleted.
-A writer holds its temporary file for milliseconds, so an hour-old one was left by a
-killed process, while a campaign running beside this one in the same folder keeps its
-live ones.
+deleted from the output folder, ``cases/`` and ``plans/``, and so are stale claims in ``cases/``;
+nothing else is ever deleted. A writer holds its temporary file for milliseconds, so an hour-old
+one was left by a killed process, while a campaign running beside this one in the same folder
+keeps its live ones (and its claims: their processes are alive).
 
 Sizes: quick = 2 configurations x 2 directions per ideal-cable group, 1 x 2 per elastic group
 (``Size.elastic``), and one Pareto plan plus one short-time plan (t2 = 0.4 s) on the planner's
@@ -39,31 +74,38 @@ cases) and every Pareto plan (P1-P3) plus three short-time plans (t2 = 0.8 s: on
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import enum
 import json
 import math
-import multiprocessing as mp
 import os
 import re
+import socket
 import stat
 import sys
 import time
+import uuid
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from mcdpr_sim import jsonio
+from mcdpr_sim.robot.errors import InputError
 
 from .cases import (
     GROUPS,
     StaticCase,
     TrajectoryCase,
+    case_dict,
     case_key,
+    code_version,
     group_parts,
     group_seed_offsets,
     robot_named,
     sample_static_cases,
 )
+from .engine import open_engine
 from .margins import weight_moment
 from .static import CONTROLLER_CAUSES, kind_of, lifted_foot, physical_limits_robot, ramp_for, run_static_case
 from .tolerances import TOL
@@ -76,6 +118,13 @@ MAX_CACHE_BYTES = 4 * 2**20
 STALE_TMP_S = 3600.0
 #: ``jsonio.write_atomic``'s temporary names: tempfile.mkstemp(prefix=".<name>.", suffix=".tmp").
 TMP_PATTERN = re.compile(r"^\..+\.[a-z0-9_]{8}\.tmp$")
+#: s; a claim older than this is stale whoever holds it: 40x the longest case (a full-grid trajectory
+#: case, ~90 s on one core), and the only test for a claim of another host, whose pids are not ours to see.
+STALE_CLAIM_S = 3600.0
+#: s; a claim file with no readable record this old was left by a writer killed between create and write.
+CLAIM_WRITE_S = 60.0
+#: s; how often a campaign looks for the file of a case another campaign is running.
+CLAIM_POLL_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -423,6 +472,12 @@ def _trajectory_consistency(r: dict, case: TrajectoryCase) -> None:
     _tip_consistency(r["tip_margins_inertia"], "tip_margins_inertia")
 
 
+def rebuild_case(kind: str, d: dict):
+    """The case whose ``cases.case_dict`` is ``d`` (TypeError if its fields are not the dataclass's)."""
+    cls = StaticCase if kind == "static" else TrajectoryCase
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
 def check_result(r, case, key: str) -> dict:
     """r if it is a complete, self-consistent result of ``case`` stored under ``key`` (module doc);
     else raise ``Rejected``.
@@ -440,9 +495,8 @@ def check_result(r, case, key: str) -> dict:
         raise Rejected("key mismatch", f"key {_short(r['key'])} stored under {key}")
     if r["name"] != case.name or r["kind"] != case.kind:
         raise Rejected("case mismatch", f"holds {r['kind']} {r['name']!r}, not {case.kind} {case.name!r}")
-    cls = StaticCase if case.kind == "static" else TrajectoryCase
     try:
-        rebuilt = cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in r["case"].items()})
+        rebuilt = rebuild_case(case.kind, r["case"])
     except TypeError as exc:
         raise Rejected("case mismatch", f"case fields: {exc}") from None
     if case.kind == "trajectory":          # where the plan lies is not part of the key
@@ -479,16 +533,21 @@ def check_cached(path: Path, case) -> dict:
 
 @dataclass
 class CacheStats:
-    """What ``run_cases`` did with the cache: results loaded, absent, rejected (by reason)."""
+    """What ``run_cases`` did with the cache: results loaded, absent, rejected (by reason); ``waited``:
+    of those it had to get, the ones another campaign beside it ran (their claims) and it loaded."""
 
     loaded: int = 0
     missing: int = 0
     rejected: Counter = field(default_factory=Counter)
     temp_files_removed: int = 0
+    waited: int = 0
 
     def as_dict(self) -> dict:
-        return {"loaded": self.loaded, "recomputed": self.missing + sum(self.rejected.values()),
-                "rejected": dict(sorted(self.rejected.items())), "temp_files_removed": self.temp_files_removed}
+        d = {"loaded": self.loaded, "recomputed": self.missing + sum(self.rejected.values()),
+             "rejected": dict(sorted(self.rejected.items())), "temp_files_removed": self.temp_files_removed}
+        if self.waited:                             # only where a campaign shared the folder
+            d["waited"] = self.waited
+        return d
 
 
 def _write(path: Path, result: dict) -> None:
@@ -498,8 +557,171 @@ def _write(path: Path, result: dict) -> None:
         print(f"validation cache: could not write {path}: {exc}", file=sys.stderr)
 
 
-def _work(args):
-    i, case, path = args
+# --------------------------------------------------------------------------- claims (module doc)
+
+
+def _claim_path(path: Path) -> Path:
+    return path.with_suffix(".claim")
+
+
+def _process_started(pid: int) -> float | None:
+    """Start time of process ``pid`` (s since the epoch); None if there is none; NaN if not ours to see."""
+    import psutil  # a dependency of distributed
+
+    try:
+        return psutil.Process(pid).create_time()
+    except psutil.NoSuchProcess:
+        return None
+    except psutil.Error:                            # AccessDenied and the like: it exists
+        return math.nan
+
+
+def _claimant(campaign: str | None = None) -> dict:
+    pid = os.getpid()
+    return {"host": socket.gethostname(), "pid": pid, "started": _process_started(pid), "time": time.time(),
+            "campaign": campaign}
+
+
+def _read_claim(cp: Path) -> tuple[dict | None, os.stat_result] | None:
+    """(record, or None if unreadable; stat) of the claim file ``cp``; None if there is none."""
+    try:
+        st = os.lstat(cp)
+    except OSError:                                 # none (or none this process may look at)
+        return None
+    try:
+        raw = cp.read_bytes()[:4096] if stat.S_ISREG(st.st_mode) else b""
+    except FileNotFoundError:
+        return None
+    except OSError:
+        raw = b""
+    try:
+        rec = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        return None, st
+    ok = (isinstance(rec, dict) and isinstance(rec.get("host"), str) and isinstance(rec.get("pid"), int)
+          and isinstance(rec.get("started"), (int, float, type(None))) and isinstance(rec.get("time"), (int, float)))
+    return (rec if ok else None), st
+
+
+def claim_is_stale(rec: dict | None, st: os.stat_result, now: float | None = None,
+                   campaign: str | None = None) -> bool:
+    """Whether a claim (``_read_claim``) may be taken over: its process gone, or too old (module doc);
+    or taken by ``campaign`` itself: a campaign runs one task per case at a time, so its own claim
+    was left by an earlier try of the same task, whose worker died (Dask then runs it again)."""
+    age = (time.time() if now is None else now) - st.st_mtime
+    if rec is None:
+        return age > CLAIM_WRITE_S
+    if age > STALE_CLAIM_S or (campaign is not None and rec.get("campaign") == campaign):
+        return True
+    if rec["host"] != socket.gethostname():         # another host's processes: only the age tells
+        return False
+    started = _process_started(rec["pid"])
+    if started is None:
+        return True
+    # The same pid with another start time is a new process that reused the pid (start times tick
+    # at 10 ms: the same process reads the same value every time).
+    return rec["started"] is not None and math.isfinite(started) and abs(started - rec["started"]) > 0.01
+
+
+@contextlib.contextmanager
+def _folder_lock(folder: Path):
+    """An exclusive flock on ``folder`` (best effort: a filesystem without flock goes without).
+    Serialises the removal of claims, so a claim taken a moment ago is never removed as stale."""
+    import fcntl
+
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        fd = None
+    try:
+        if fd is not None:
+            with contextlib.suppress(OSError):
+                fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        if fd is not None:
+            os.close(fd)                            # releases the lock
+
+
+def _remove_if_unchanged(cp: Path, st: os.stat_result) -> bool:
+    """Remove the claim file ``cp`` if it is still the one ``st`` describes; whether it was removed."""
+    with _folder_lock(cp.parent):
+        try:
+            now = os.lstat(cp)
+        except FileNotFoundError:
+            return False
+        if (now.st_ino, now.st_mtime_ns, now.st_size) != (st.st_ino, st.st_mtime_ns, st.st_size):
+            return False                            # released and claimed again meanwhile: a live claim
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(cp)
+        return True
+
+
+def try_claim(path: Path, campaign: str | None = None) -> dict | None:
+    """Claim the case cached at ``path`` for this process, on behalf of ``campaign`` (a token of the
+    ``run_cases`` call; module doc). None: this process holds the claim now (or the folder takes no
+    files: the case runs unclaimed, as it would run uncached); otherwise the record ({"host", "pid",
+    "started", "time", "campaign"}; {} if unreadable) of the live holder."""
+    cp = _claim_path(path)
+    holder: dict = {}
+    for _ in range(5):                              # each retry follows a claim released or removed as stale
+        try:
+            fd = os.open(cp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            seen = _read_claim(cp)
+            if seen is None:
+                continue
+            rec, st = seen
+            if not claim_is_stale(rec, st, campaign=campaign):
+                return rec if rec is not None else {}
+            holder = rec or {}
+            _remove_if_unchanged(cp, st)
+            continue
+        except OSError:
+            return None
+        with os.fdopen(fd, "w") as f:
+            f.write(json.dumps(_claimant(campaign)))
+        return None
+    return holder
+
+
+def release_claim(path: Path) -> None:
+    """Remove this process's claim of the case cached at ``path`` (not one that another took over)."""
+    cp = _claim_path(path)
+    seen = _read_claim(cp)
+    me = _claimant()
+    if seen is not None and seen[0] is not None and all(seen[0].get(k) == me[k] for k in ("host", "pid", "started")):
+        _remove_if_unchanged(cp, seen[1])
+
+
+def clean_stale_claims(cache_dir: Path) -> list[Path]:
+    """Remove the stale claims (``claim_is_stale``) in ``cache_dir``, left by killed campaigns; returns them."""
+    removed = []
+    try:
+        entries = [e for e in os.scandir(cache_dir) if e.name.endswith(".claim")]
+    except OSError:
+        return removed
+    for e in entries:
+        cp = Path(e.path)
+        seen = _read_claim(cp)
+        if seen is not None and claim_is_stale(*seen) and _remove_if_unchanged(cp, seen[1]):
+            removed.append(cp)
+    return removed
+
+
+# --------------------------------------------------------------------------- the tasks
+
+
+class Outcome(enum.Enum):
+    """What a task did with its case (``_work``)."""
+
+    RAN = "ran"              # claimed, ran, wrote the result
+    FOUND = "found"          # claimed, and found it written meanwhile (by a campaign beside this one)
+    CLAIMED = "claimed"      # another live campaign holds its claim: not run
+
+
+def _compute(case, path: Path) -> dict:
+    """Run ``case``, check the result against its schema, write it to ``path``; the result."""
     t0 = time.perf_counter()
     try:
         result = run_case(case)
@@ -514,7 +736,29 @@ def _work(args):
             result = {"name": case.name, "kind": case.kind, "wall_s": result["wall_s"], "key": path.stem,
                       "error": f"result fails the cache schema ({exc})"}
     _write(path, result)
-    return i, result
+    return result
+
+
+def _work(args) -> tuple[int, Outcome, dict]:
+    """One task (picklable; runs on a worker): (index, case, cache path, campaign token) -> claim the
+    case, run it unless its file appeared since the client looked, release the claim. Returns
+    (index, outcome, result or the holder's claim record)."""
+    i, case, path, campaign = args
+    key = case_key(case)
+    if key != path.stem:                           # not cached: the next run (on matching code) computes it
+        return i, Outcome.RAN, {"name": case.name, "kind": case.kind, "key": path.stem, "wall_s": 0.0,
+                                "error": f"the worker's code or robot files are not the client's (its key for the "
+                                         f"case is {key}): run the same mcdpr-sim on every worker"}
+    holder = try_claim(path, campaign)
+    if holder is not None:
+        return i, Outcome.CLAIMED, holder
+    try:
+        if os.path.lexists(path):
+            with contextlib.suppress(Rejected):
+                return i, Outcome.FOUND, check_cached(path, case)
+        return i, Outcome.RAN, _compute(case, path)
+    finally:
+        release_claim(path)
 
 
 def load_cached(cases: list, cache_dir: Path, stats: CacheStats | None = None) -> list[dict | None]:
@@ -538,37 +782,128 @@ def load_cached(cases: list, cache_dir: Path, stats: CacheStats | None = None) -
     return out
 
 
+def shard_cases(cases: list, shard: tuple[int, int] | None) -> list:
+    """The cases of shard (i, n): those whose index in ``cases`` is i modulo n (all, for None)."""
+    if shard is None:
+        return list(cases)
+    i, n = check_shard(shard)
+    return [c for k, c in enumerate(cases) if k % n == i]
+
+
+def _verify(path: Path, case, result: dict) -> None:
+    """The client's check of a file a worker wrote; the result it received is written if the file is
+    missing or wrong (a worker that could not write there, or sees another folder)."""
+    try:
+        check_cached(path, case)
+    except Rejected as exc:
+        print(f"validation cache: {path}: {exc.reason} after its worker wrote it ({exc.detail}); writing the "
+              "result the client received", file=sys.stderr)
+        _write(path, result)
+
+
+_RESUBMIT = object()
+
+
+def _poll_claimed(case, path: Path):
+    """A case another campaign claimed: its result once written, ``_RESUBMIT`` if the claim went
+    without one (released unwritten, or stale), else None (still running there)."""
+    if os.path.lexists(path):
+        with contextlib.suppress(Rejected):
+            return check_cached(path, case)
+    seen = _read_claim(_claim_path(path))
+    return _RESUBMIT if seen is None or claim_is_stale(*seen) else None
+
+
+def _drive(engine, todo: list, results: list, stats: CacheStats, bar) -> None:
+    """Submit every case, take the results as they come, wait for the cases claimed elsewhere."""
+    for item in todo:
+        engine.submit(_work, item, name=f"case-{item[2].stem}")
+    waiting: dict[int, tuple] = {}                 # index -> task item: claimed by another campaign
+    told: set = set()
+
+    def done(i: int, r: dict) -> None:
+        results[i] = r
+        if bar is not None:
+            bar.update()
+
+    while engine.pending or waiting:
+        got = False
+        for item, out, error in engine.completed(block=not waiting):
+            got = True
+            i, case, path, _ = item
+            if error is not None:                  # the task was lost (its worker died): not cached, so retried
+                done(i, {"name": case.name, "kind": case.kind, "key": path.stem, "wall_s": 0.0,
+                         "error": f"{type(error).__name__}: {error} (the task was lost, not the case's result)"})
+                continue
+            _, outcome, payload = out
+            if outcome is Outcome.CLAIMED:
+                waiting[i] = item
+                who = (payload.get("host"), payload.get("pid"))
+                if who not in told:
+                    told.add(who)
+                    print(f"validation: cases are being run by another campaign in this folder (host {who[0]}, "
+                          f"pid {who[1]}): waiting for their results instead of running them", file=sys.stderr)
+                continue
+            if outcome is Outcome.FOUND:
+                stats.waited += 1
+            elif "error" not in payload:
+                _verify(path, case, payload)
+            done(i, payload)
+        if waiting:
+            if not got:
+                time.sleep(CLAIM_POLL_S)
+            for i, (_, case, path, _) in list(waiting.items()):
+                r = _poll_claimed(case, path)
+                if r is _RESUBMIT:
+                    engine.submit(_work, waiting.pop(i), name=f"case-{path.stem}")
+                elif r is not None:
+                    del waiting[i]
+                    stats.waited += 1
+                    done(i, r)
+
+
 def run_cases(cases: list, cache_dir: Path, workers: int | None = None, progress: bool = True,
-              stats: CacheStats | None = None) -> list[dict]:
-    """Results of ``cases`` in order: trusted cached ones loaded, the others run on ``workers``
-    processes; ``stats``, if given, collects what happened to the cache."""
+              stats: CacheStats | None = None, *, scheduler: str | None = None,
+              shard: tuple[int, int] | None = None) -> list[dict]:
+    """Results of ``cases`` in order: trusted cached ones loaded, the others run as tasks, each
+    claimed while it runs (module doc). ``workers``: 1 runs them in this process, more on a
+    LocalCluster of that many processes (default: every core); ``scheduler``: on the Dask cluster
+    at that address instead. ``shard`` = (i, n): only ``shard_cases(cases, shard)``, whose results
+    are returned. ``stats``, if given, collects what happened to the cache. Ctrl-C
+    (KeyboardInterrupt) cancels the tasks and closes the cluster; finished cases stay cached."""
+    cases = shard_cases(cases, shard)
+    cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
+    stats = stats if stats is not None else CacheStats()
     results = load_cached(cases, cache_dir, stats)
-    todo = [(i, c, cache_dir / f"{case_key(c)}.json") for i, (c, r) in enumerate(zip(cases, results)) if r is None]
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    # Absolute paths: a worker elsewhere (a scheduler's) need not share this process's cwd.
+    token = uuid.uuid4().hex                        # this call's claims (claim_is_stale)
+    todo = [(i, c, (cache_dir / f"{case_key(c)}.json").absolute(), token)
+            for i, (c, r) in enumerate(zip(cases, results)) if r is None]
+    if not todo:
+        return results  # type: ignore[return-value]
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    if workers > 1 or scheduler is not None:
+        # The long trajectory cases first, so that none is left running alone at the end; the
+        # results keep their order (by index) whatever order the tasks finish in.
+        todo.sort(key=lambda item: item[1].kind != "trajectory")
     bar = None
-    if progress and todo:
+    if progress:
         from tqdm import tqdm
         bar = tqdm(total=len(todo), desc="validation cases", unit="case")
-    if todo:
-        if workers == 1:
-            for i, r in map(_work, todo):
-                results[i] = r
-                bar and bar.update()
-        else:
-            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-            with ctx.Pool(workers) as pool:
-                for i, r in pool.imap_unordered(_work, todo):
-                    results[i] = r
-                    bar and bar.update()
-    if bar is not None:
-        bar.close()
+    try:
+        with open_engine(workers, scheduler) as engine:
+            _drive(engine, todo, results, stats, bar)
+    finally:
+        if bar is not None:
+            bar.close()
     return results  # type: ignore[return-value]
 
 
 def clean_stale_temp(folders, max_age_s: float = STALE_TMP_S, now: float | None = None) -> list[Path]:
     """Delete the atomic writer's temporary files (``TMP_PATTERN``) older than ``max_age_s`` in
-    ``folders`` (not recursive; regular files only, never a link or anything else). Returns them."""
+    ``folders`` (not recursive; regular files only, never a link or anything else). Returns them.
+    (Stale claims: ``clean_stale_claims``.)"""
     now = time.time() if now is None else now
     removed = []
     for folder in folders:
@@ -587,16 +922,76 @@ def clean_stale_temp(folders, max_age_s: float = STALE_TMP_S, now: float | None 
     return removed
 
 
+# --------------------------------------------------------------------------- campaigns, shards, merge
+
+#: The campaign's definition under its output folder (module doc; ``merge_campaign`` reads it).
+MANIFEST = "campaign.json"
+_SHARD = re.compile(r"([0-9]+)/([0-9]+)")
+
+
+class CampaignError(InputError):
+    """A campaign that cannot run or merge as asked (a bad shard, cases missing at the merge)."""
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """``--shard`` I/N -> (I, N), whole numbers with 0 <= I < N; else ``CampaignError``."""
+    m = _SHARD.fullmatch(text.strip())
+    if m is None or not int(m[1]) < int(m[2]):
+        raise CampaignError(f"--shard {text!r}: expected I/N, whole numbers with 0 <= I < N (e.g. 0/2 and 1/2: "
+                            "two shards that split the cases, then --merge)")
+    return int(m[1]), int(m[2])
+
+
+def check_shard(shard) -> tuple[int, int]:
+    """``shard`` as (i, n) with 0 <= i < n; else ``CampaignError``."""
+    try:
+        i, n = (int(x) if not isinstance(x, bool) and int(x) == x else None for x in shard)
+    except (TypeError, ValueError):
+        i = n = None
+    if i is None or n is None or not 0 <= i < n:
+        raise CampaignError(f"shard {shard!r}: expected (i, n), whole numbers with 0 <= i < n")
+    return i, n
+
+
+def _size_block(size: Size, quick: bool, groups) -> dict:
+    return {"quick": bool(quick), "n_configs": size.n_configs, "n_directions": size.n_directions,
+            "elastic": list(size.of("elastic")), "pareto": list(size.pareto_labels), "short_t2": list(size.short_t2),
+            "groups": [list(g) for g in groups]}
+
+
+def _write_manifest(out: Path, size: Size, quick: bool, groups, cases: list, shards: int) -> None:
+    """``campaign.json``: what was asked and every case with its key (every shard writes the same)."""
+    m = {"quick": bool(quick), "size": dataclasses.asdict(size), "groups": [list(g) for g in groups], "seed": SEED,
+         "shards": shards, "cases": [{"key": case_key(c), "kind": c.kind, "name": c.name, "case": case_dict(c)}
+                                     for c in cases]}
+    jsonio.write_atomic(out / MANIFEST, jsonio.dumps(m, indent=1))
+
+
+def _finish(out: Path, summary: dict, results: list) -> dict:
+    from .report import write_report
+    write_report(out, summary, results)
+    jsonio.write_atomic(out / "summary.json", jsonio.dumps(summary, indent=1))
+    return summary
+
+
 def run_campaign(out_dir=None, quick: bool = False, workers: int | None = None, progress: bool = True,
-                 size: Size | None = None, groups=GROUPS) -> dict:
+                 size: Size | None = None, groups=GROUPS, *, scheduler: str | None = None,
+                 shard: tuple[int, int] | None = None) -> dict:
     """Run (or resume) the campaign; write the report; return the summary dict (module doc).
-    ``groups``: the (robot, mode) groups of the static campaign (default ``cases.GROUPS``)."""
-    from .report import summarise, write_report
+    ``groups``: the (robot, mode) groups of the static campaign (default ``cases.GROUPS``);
+    ``workers``, ``scheduler``: where the cases run (``run_cases``); ``shard`` = (i, n) with n > 1:
+    only that shard's cases, no report (``merge_campaign`` writes it), and the returned dict says
+    what the shard did."""
+    from .report import summarise
+    shard = None if shard is None else check_shard(shard)
+    if shard is not None and shard[1] == 1:         # the one shard of one: the whole campaign
+        shard = None
     out = Path(out_dir) if out_dir is not None else DEFAULT_OUT
     out.mkdir(parents=True, exist_ok=True)
     size = size or (QUICK if quick else FULL)
     t0 = time.perf_counter()
-    stats = CacheStats(temp_files_removed=len(clean_stale_temp([out, out / "cases", out / "plans"])))
+    removed = clean_stale_temp([out, out / "cases", out / "plans", out / "shards"]) + clean_stale_claims(out / "cases")
+    stats = CacheStats(temp_files_removed=len(removed))
     cases: list = static_cases(size, groups=tuple(groups))
     t_plan = 0.0
     if size.pareto_labels or size.short_t2:
@@ -605,15 +1000,101 @@ def run_campaign(out_dir=None, quick: bool = False, workers: int | None = None, 
         cases += trajectory_cases(out / "plans", size.quick_planner, size.pareto_labels, size.short_t2,
                                   workers=workers or os.cpu_count() or 1)
         t_plan = time.perf_counter() - tp
-    results = run_cases(cases, out / "cases", workers, progress, stats)
+    _write_manifest(out, size, quick, groups, cases, 1 if shard is None else shard[1])
+    results = run_cases(cases, out / "cases", workers, progress, stats, scheduler=scheduler, shard=shard)
+    runtime = {"total": time.perf_counter() - t0, "planning": t_plan,
+               "cases_cpu": sum(r.get("wall_s", 0.0) for r in results)}
+    engine = {"workers": None if scheduler else workers or os.cpu_count() or 1, "scheduler": scheduler,
+              "shard": None if shard is None else list(shard)}
+    if shard is not None:
+        done = {"shard": list(shard), "cases": len(results), "of": len(cases),
+                "crashed": sum("error" in r for r in results), "runtime_s": runtime, "cache": stats.as_dict(),
+                "engine": engine, "host": socket.gethostname(),
+                "code_version": {k: code_version(k) for k in sorted({c.kind for c in cases})}}
+        (out / "shards").mkdir(exist_ok=True)
+        jsonio.write_atomic(out / "shards" / f"{shard[0]}-of-{shard[1]}.json", jsonio.dumps(done, indent=1))
+        return done
     summary = summarise(results)
-    summary["runtime_s"] = {"total": time.perf_counter() - t0, "planning": t_plan,
-                            "cases_cpu": sum(r.get("wall_s", 0.0) for r in results)}
-    summary["size"] = {"quick": bool(quick), "n_configs": size.n_configs, "n_directions": size.n_directions,
-                       "elastic": list(size.of("elastic")),
-                       "pareto": list(size.pareto_labels), "short_t2": list(size.short_t2),
-                       "groups": [list(g) for g in groups]}
+    summary["runtime_s"] = runtime
+    summary["size"] = _size_block(size, quick, groups)
     summary["cache"] = stats.as_dict()
-    write_report(out, summary, results)
-    jsonio.write_atomic(out / "summary.json", jsonio.dumps(summary, indent=1))
-    return summary
+    summary["engine"] = engine
+    return _finish(out, summary, results)
+
+
+def _read_manifest(out: Path) -> dict:
+    path = out / MANIFEST
+    try:
+        m = json.loads(path.read_text())
+        cases = [rebuild_case(e["kind"], e["case"]) for e in m["cases"]]
+        size = Size(**{k: tuple(v) if isinstance(v, list) else v for k, v in m["size"].items()})
+        return {**m, "cases": cases, "keys": [e["key"] for e in m["cases"]], "size": size,
+                "groups": [tuple(g) for g in m["groups"]]}
+    except FileNotFoundError:
+        raise CampaignError(f"--merge: no {path}: run the campaign's shards first (`mcdpr validate --out {out} "
+                            "--shard 0/2`, then 1/2), then merge") from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise CampaignError(f"--merge: {path} is unreadable ({type(exc).__name__}: {exc}); run the shards again "
+                            "to rewrite it") from None
+
+
+def _missing_error(out: Path, m: dict, missing: list[int], stale: bool) -> CampaignError:
+    """One line: how many cases are missing, in which shards, and the command that runs them."""
+    n = int(m.get("shards") or 1)
+    quick = " --quick" if m.get("quick") else ""
+    if n > 1:
+        left = sorted({k % n for k in missing})
+        which = f" (shard{'s' if len(left) > 1 else ''} {', '.join(f'{i}/{n}' for i in left)})"
+        cmd = f"mcdpr validate --out {out}{quick} --shard {left[0]}/{n}"
+        more = " (and the other shards named)" if len(left) > 1 else ""
+    else:
+        which, cmd, more = "", f"mcdpr validate --out {out}{quick}", ""
+    why = ("; the code or a robot file changed since some of them ran (a case's key hashes both)" if stale else "")
+    return CampaignError(f"--merge: {len(missing)} of {len(m['cases'])} cases of the campaign in {out} are not in "
+                         f"{out / 'cases'}{which}{why}; run `{cmd}`{more}, then merge again")
+
+
+def merge_campaign(out_dir=None, quick: bool | None = None) -> dict:
+    """Build ``summary.json`` and ``report.md`` of the campaign in ``out_dir`` from its ``campaign.json``
+    and cached cases alone, running nothing (module doc); return the summary. ``CampaignError`` (one
+    line) if a case is missing, or if ``quick`` is given and the campaign is not of that size."""
+    from .report import summarise
+    out = Path(out_dir) if out_dir is not None else DEFAULT_OUT
+    t0 = time.perf_counter()
+    m = _read_manifest(out)
+    if quick is not None and bool(quick) != bool(m["quick"]):
+        raise CampaignError(f"--merge{' --quick' if quick else ''}: the campaign in {out} is the "
+                            f"{'quick' if m['quick'] else 'full'} one; {'drop' if quick else 'add'} --quick")
+    results, missing, stale = [], [], False
+    for k, (c, recorded) in enumerate(zip(m["cases"], m["keys"])):
+        key = case_key(c)
+        stale |= key != recorded
+        path = out / "cases" / f"{key}.json"
+        try:
+            results.append(check_cached(path, c))
+        except Rejected as exc:
+            if exc.reason == "cached error":       # the case crashed in its shard: that is its result
+                results.append(json.loads(path.read_text()))
+            else:
+                missing.append(k)
+    n = int(m.get("shards") or 1)
+    records = []
+    for i in range(n):
+        with contextlib.suppress(OSError, ValueError):
+            records.append(json.loads((out / "shards" / f"{i}-of-{n}.json").read_text()))
+    if missing:
+        here = {k: code_version(k) for k in ("static", "trajectory")}
+        stale |= any(v != here.get(k) for r in records for k, v in (r.get("code_version") or {}).items())
+        raise _missing_error(out, m, missing, stale)
+    rts = [r.get("runtime_s") or {} for r in records]
+    summary = summarise(results)
+    # The shards ran side by side (a batch system's slots): the campaign took as long as the longest.
+    summary["runtime_s"] = {"total": max([r.get("total") or 0.0 for r in rts], default=0.0),
+                            "planning": max([r.get("planning") or 0.0 for r in rts], default=0.0),
+                            "cases_cpu": sum(r.get("wall_s", 0.0) for r in results),
+                            "merge": time.perf_counter() - t0}
+    summary["size"] = _size_block(m["size"], m["quick"], m["groups"])
+    summary["cache"] = CacheStats(loaded=len(results)).as_dict()
+    summary["engine"] = {"merged_shards": n, "shards_recorded": len(records),
+                         "hosts": sorted({r.get("host") for r in records if r.get("host")})}
+    return _finish(out, summary, results)

@@ -96,6 +96,10 @@ OUTPUTS = [
     ("paper-out-proc", ["paper", "--out", "/proc/paper", "--no-render"], ["--out", "/proc"]),
     ("models-out-file", ["models", "--out", "{t}/file"], ["--out", "is a file"]),
     ("models-out-under-file", ["models", "--out", "{t}/file/m"], ["--out", "which is a file"]),
+    # The plan's robot (planar_fastkit) has no friction coefficients: friction holds cannot be asked.
+    ("simulate-bases-friction-without-mu", ["simulate", "{plan}", "--bases", "friction"],
+     ["bases[0].friction", "no friction coefficient"]),
+    ("simulate-bases-unknown", ["simulate", "{plan}", "--bases", "glue"], ["--bases", "invalid choice"]),
 ]
 
 
