@@ -107,7 +107,15 @@ from .cases import (
 )
 from .engine import open_engine
 from .margins import weight_moment
-from .static import CONTROLLER_CAUSES, kind_of, lifted_foot, physical_limits_robot, ramp_for, run_static_case
+from .static import (
+    CONTROLLER_CAUSES,
+    kind_of,
+    lifted_foot,
+    physical_limits_robot,
+    ramp_for,
+    run_static_case,
+    step_offset,
+)
 from .tolerances import TOL
 
 DEFAULT_OUT = Path("renders") / "validation"     # of the current directory
@@ -243,7 +251,7 @@ SCHEMAS: dict[str, dict] = {
 #: Fields of a static case that was simulated (not skipped). Scales in ``departure`` and
 #: ``elastic`` are s / s* (1 = the predicted boundary; ``static``'s module doc).
 STATIC_SIMULATED = {
-    "ramp": {"s_fast": "fin", "s_end": "fin", "t_slow": "fin"},
+    "ramp": {"s_fast": "fin", "s_end": "fin", "t_slow": "fin", "phase?": "fin", "t0?": "fin"},
     "simulated": {"stop": _STOP, "events": [_EVENT], "s": Opt("fin"), "rows": ["str"], "kinds": ["str"],
                   "cause": Opt("str"), "controller_s?": Opt("fin"), "time?": "fin", "detected?": "fin",
                   "subject?": "str", "detail?": "str"},
@@ -356,6 +364,10 @@ def _static_consistency(r: dict, case: StaticCase) -> None:
                     None if el is None else el["s_physical_rel"] * s_star)
     _require(all(_close(r["ramp"][k], getattr(ramp, k)) for k in ("s_fast", "s_end", "t_slow")),
              "ramp is not the one its boundaries give (static.ramp_for)")
+    if "t0" in r["ramp"]:
+        _require(r["ramp"].get("phase") == case.ramp_phase
+                 and _close(r["ramp"]["t0"], step_offset(ramp, s_star, case.ramp_phase)),
+                 "ramp phase / t0 are not the case's (static.step_offset)")
     sim = r["simulated"]
     _require(sim["kinds"] == _kinds(sim["rows"]), "simulated.kinds are not those of simulated.rows")
     _require(sorted(p["rows"]) == p["rows"] and sorted(sim["rows"]) == sim["rows"], "rows are not sorted")
