@@ -168,8 +168,23 @@ def static_cases(size: Size, seed: int = SEED, groups=GROUPS) -> list[StaticCase
     return out
 
 
+#: Case kinds beyond "static" and "trajectory" (``register_kind``): kind -> (case class, run, check).
+EXTRA_KINDS: dict[str, tuple[type, object, object]] = {}
+
+
+def register_kind(kind: str, cls: type, run, check) -> None:
+    """Add a case kind to the engine: ``run(case) -> dict`` computes a result (in a worker), and
+    ``check(result, case, key) -> result`` trusts one or raises ``Rejected`` (``check_result``'s
+    role for it); ``cls`` rebuilds its cases (``rebuild_case``). A worker registers a kind when it
+    unpickles a case of it (its class's module registers on import). Used by ``study``, ``sweep``."""
+    EXTRA_KINDS[kind] = (cls, run, check)
+
+
 def run_case(case) -> dict:
-    """Run one case of either kind (picklable entry point of the workers)."""
+    """Run one case of any kind (picklable entry point of the workers)."""
+    extra = EXTRA_KINDS.get(getattr(case, "kind", None))
+    if extra is not None:
+        return extra[1](case)
     if case.kind == "static":
         return run_static_case(case)
     from .trajectory import run_trajectory_case
@@ -486,7 +501,7 @@ def _trajectory_consistency(r: dict, case: TrajectoryCase) -> None:
 
 def rebuild_case(kind: str, d: dict):
     """The case whose ``cases.case_dict`` is ``d`` (TypeError if its fields are not the dataclass's)."""
-    cls = StaticCase if kind == "static" else TrajectoryCase
+    cls = EXTRA_KINDS[kind][0] if kind in EXTRA_KINDS else StaticCase if kind == "static" else TrajectoryCase
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
@@ -496,7 +511,11 @@ def check_result(r, case, key: str) -> dict:
 
     Checks, in order: an object; not a crash record; the schema of the case's kind; ``r["key"]``
     is ``key``; name and kind; ``r["case"]`` rebuilds ``case`` (and ``case_key`` recomputed from
-    it is ``key``); the derived fields, recomputed from the fields they derive from."""
+    it is ``key``); the derived fields, recomputed from the fields they derive from. A kind of
+    ``register_kind`` has its own check."""
+    extra = EXTRA_KINDS.get(getattr(case, "kind", None))
+    if extra is not None:
+        return extra[2](r, case, key)
     if not isinstance(r, dict):
         what = {list: "array", str: "string", int: "number", float: "number", bool: "boolean"}.get(type(r), "null")
         raise Rejected("not an object", f"a JSON {what}")
