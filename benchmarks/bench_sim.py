@@ -1,14 +1,17 @@
-"""Benchmark: closed loop at 1 kHz (real-time factor) vs raw mj_step of the same model, same run.
+"""Benchmark: closed loop at 1 kHz, fused and per-step, vs raw mj_step of the same model, same run.
 
 The paper case planned with the planner's quick grid for a 15 s task (t1 = 10 s,
-t2 = 5 s), simulated with ``sim.run_plan`` on one core (BLAS threads pinned to 1), with
-ideal cables and with winch-driven elastic cables (``SimOptions(cable_model="elastic")``).
-Prints, per cable model, the loop's real-time factor, the controller's time per step
-(reference, PD, the tension distribution and, elastic, the winch controller; the distribution
-is timed alone too), the raw ``mj_step`` rate of the same model with constant controls, and
-the after-run margin computation.
-Goal (issues 5 and 12): real-time factor >= 10 with either cable model, i.e. the 15 s task
-in <= 1.5 s.
+t2 = 5 s), simulated with ``sim.run_plan`` on one core (BLAS threads pinned to 1) for three
+robots: the default one (ideal cables), the same with winch-driven elastic cables
+(``SimOptions(cable_model="elastic")``) and the friction robot
+(``scenarios/robots/planar_fastkit_friction.toml``: wheel drive, bases on Coulomb feet; its own
+plan). Each is run with the fused loop (``SimOptions(fused=True)``, the default: references
+precomputed, PD + distribution + actuator commands in one compiled call) and the per-step Python
+loop (``fused=False``), interleaved so both see the same machine load, best of ``--repeats``.
+Prints per robot the loop's time per step of both, the raw ``mj_step`` time of the same model
+with constant controls (measured in the same run), the ratio of each to raw ``mj_step``, and the
+real-time factors; then the details of the fused runs (controller share, margins, whole run).
+Goals: issue 15, closed loop <= 3x raw mj_step; issues 5 and 12, real-time factor >= 10.
 
     .venv/bin/python benchmarks/bench_sim.py [--times 10 5] [--repeats 3]
 """
@@ -29,8 +32,7 @@ import numpy as np  # noqa: E402
 
 from mcdpr_sim import mjcf  # noqa: E402
 from mcdpr_sim.control.tension import distribute  # noqa: E402
-from mcdpr_sim.mjcf.winch import add_winches  # noqa: E402
-from mcdpr_sim.robot import default_robot  # noqa: E402
+from mcdpr_sim.robot import ROBOTS_DIR, default_robot, load_robot  # noqa: E402
 from mcdpr_sim.sim import runner as sim  # noqa: E402
 from planners.dp import solve  # noqa: E402
 from planners.export import plan_dict, write_plan  # noqa: E402
@@ -48,21 +50,17 @@ def make_plan(robot, times, folder: Path) -> Path:
     return write_plan(folder / "bench_plan.json", plan_dict(robot, task, maps.samples, scheme, QUICK_RHO_STEP))
 
 
-def raw_mj_step(robot, plan_path, n_steps: int, cable_model: str = "ideal") -> float:
-    """Steps per second of mj_step on the run's model, hanging tensions held constant (elastic: the
-    winch model with its drums holding them, the keyframe's controls)."""
+def raw_mj_step(robot, plan_path, n_steps: int, options) -> float:
+    """Steps per second of mj_step on the run's model (``sim._build``, the runner's own builder),
+    hanging tensions held constant (elastic: the drums holding them, the keyframe's controls)."""
     p = sim.load_checked_plan(plan_path, robot)
-    tau = distribute(robot, p.rho[0], p.pose[0], np.array([0.0, 9.81, 0.0])).tau
-    if cable_model == "ideal":
-        model = mjcf.build_model(robot, p.rho[0], p.pose[0])
-    else:
-        spec = mjcf.build_spec(robot, p.rho[0], p.pose[0])
-        add_winches(spec, robot, tension0=np.maximum(tau, 0.0))
-        model = spec.compile()
+    t0 = -round(0.5 * options.base_smooth_s / options.physics.timestep) * options.physics.timestep
+    source = sim.PlanReference(robot, p, options.base_smooth_s)
+    model = sim._build(robot, p.rho[0], p.pose[0], options, source, t0)
     data = mjcf.make_data(model)
     idx = mjcf.model_index(model, robot)
-    if cable_model == "ideal":
-        data.ctrl[idx.tension_actuator] = tau
+    if sim.cable_model_of(robot, options) == "ideal":
+        data.ctrl[idx.tension_actuator] = distribute(robot, p.rho[0], p.pose[0], np.array([0.0, 9.81, 0.0])).tau
     t = time.perf_counter()
     for _ in range(n_steps):
         mujoco.mj_step(model, data)
@@ -84,46 +82,65 @@ def main(argv=None):
     ap.add_argument("--times", type=float, nargs=2, default=(10.0, 5.0), help="segment times t1 t2 (s)")
     ap.add_argument("--repeats", type=int, default=3, help="closed-loop runs (best is reported)")
     args = ap.parse_args(argv)
-    robot = default_robot()
+    default = default_robot()
+    friction = load_robot(ROBOTS_DIR / "planar_fastkit_friction.toml")
     with tempfile.TemporaryDirectory() as tmp:
-        plan_path = make_plan(robot, tuple(args.times), Path(tmp))
-        for cables in ("ideal", "elastic"):                                 # warm-up (imports, numba)
-            sim.run_plan(robot, plan_path, duration=0.2, options=sim.SimOptions(cable_model=cables))
-        best = {}
-        for _ in range(args.repeats):                 # interleaved: both models see the same machine load
-            for cables in ("ideal", "elastic"):
-                t = time.perf_counter()
-                res = sim.run_plan(robot, plan_path, out=Path(tmp) / "log.npz",
-                                   options=sim.SimOptions(cable_model=cables))
-                total = time.perf_counter() - t
-                if cables not in best or res.timings["loop_s"] < best[cables][0].timings["loop_s"]:
-                    best[cables] = (res, total)
-        rates = {c: raw_mj_step(robot, plan_path, best[c][0].timings["steps"], c) for c in best}
-        dist_us = distribution_us(robot, best["ideal"][0])
-    steps = best["ideal"][0].timings["steps"]
-    print(f"closed loop, paper case t = {tuple(args.times)} s: {steps} steps "
-          f"({steps * best['ideal'][0].header['dt']:.2f} s simulated, 1 kHz)")
-    print(f"  distribution alone  {dist_us:8.1f} us   (tension.distribute, scalar path)")
-    for cables, (res, total) in best.items():
+        tmp = Path(tmp)
+        (tmp / "default").mkdir()
+        (tmp / "friction").mkdir()
+        plans = {"default": make_plan(default, tuple(args.times), tmp / "default"),
+                 "friction": make_plan(friction, tuple(args.times), tmp / "friction")}
+        cases = {"ideal (default robot)": (default, plans["default"], sim.SimOptions(cable_model="ideal")),
+                 "elastic (default robot)": (default, plans["default"], sim.SimOptions(cable_model="elastic")),
+                 "friction robot": (friction, plans["friction"], sim.SimOptions())}
+        for robot, plan, opts in cases.values():                    # warm-up (imports, numba)
+            for fused in (True, False):
+                sim.run_plan(robot, plan, duration=0.2, options=dataclasses.replace(opts, fused=fused))
+        best, rates = {}, {}
+        for _ in range(args.repeats):                 # interleaved: every loop sees the same machine load
+            for name, (robot, plan, opts) in cases.items():
+                rate = raw_mj_step(robot, plan, 5000, opts)
+                rates[name] = max(rates.get(name, 0.0), rate)
+                for fused in (True, False):
+                    t = time.perf_counter()
+                    res = sim.run_plan(robot, plan, out=tmp / "log.npz",
+                                       options=dataclasses.replace(opts, fused=fused))
+                    total = time.perf_counter() - t
+                    key = (name, fused)
+                    if key not in best or res.timings["loop_s"] < best[key][0].timings["loop_s"]:
+                        best[key] = (res, total)
+        dist_us = distribution_us(default, best[("ideal (default robot)", True)][0])
+    print(f"closed loop, paper case t = {tuple(args.times)} s, 1 kHz, best of {args.repeats} (fused, per-step and "
+          "raw mj_step (5000 steps, same model) interleaved in the same run)")
+    print(f"  distribution alone (tension.distribute, scalar path): {dist_us:.1f} us")
+    head = (f"  {'case':24s} {'steps':>6s} {'fused':>9s} {'per-step':>9s} {'mj_step':>8s} {'fused/raw':>9s} "
+            f"{'step/raw':>9s} {'RTF fused':>9s} {'RTF step':>9s} {'speedup':>8s}")
+    print(head)
+    print("  " + "-" * (len(head) - 2))
+    for name in cases:
+        rf, rs = best[(name, True)][0], best[(name, False)][0]
+        steps, dt = rf.timings["steps"], rf.header["dt"]
+        uf, us = rf.timings["loop_s"] / steps * 1e6, rs.timings["loop_s"] / rs.timings["steps"] * 1e6
+        raw = 1e6 / rates[name]
+        print(f"  {name:24s} {steps:6d} {uf:7.1f}us {us:7.1f}us {raw:6.1f}us {uf / raw:8.2f}x {us / raw:8.2f}x "
+              f"{1e6 * dt / uf:8.1f}x {1e6 * dt / us:8.1f}x {us / uf:7.2f}x")
+    print("  (us per step; ratios to raw mj_step; RTF = simulated / wall time of the loop; goal: fused <= 3x raw)")
+    for name in cases:
+        res, total = best[(name, True)]
         steps = res.timings["steps"]
-        sim_s = steps * res.header["dt"]
         loop = res.timings["loop_s"]
         ctrl_us = res.timings["controller_s"] / steps * 1e6
-        rate = rates[cables]
-        what = "reference + PD + tension distribution" + (" + winch IK and controller" if cables == "elastic" else "")
-        print(f"{cables} cables")
-        print(f"  loop wall time      {loop:8.3f} s   real-time factor {sim_s / loop:6.2f}x   (goal >= 10x)")
-        print(f"  per step            {loop / steps * 1e6:8.1f} us")
-        print(f"  controller / step   {ctrl_us:8.1f} us   ({what})")
-        print(f"  raw mj_step         {rate:8.0f} steps/s = {1e6 / rate:.1f} us/step "
-              f"(real-time factor {rate * res.header['dt']:.0f}x), same model, same run")
-        print(f"  rest of the loop    {loop / steps * 1e6 - ctrl_us - 1e6 / rate:8.1f} us   (state reads, logging, "
-              "contact forces, clearances" + (", the winch drive" if cables == "elastic" else "") + ")")
+        print(f"{name}, fused loop")
+        print(f"  controller / step   {ctrl_us:8.1f} us   (compiled step: checks, PD, distribution, commands"
+              + ("; winch IK and controller" if "elastic" in name else "")
+              + ("; wheel drive" if "friction" in name else "") + ")")
+        print(f"  rest of the loop    {loop / steps * 1e6 - ctrl_us - 1e6 / rates[name]:8.1f} us   (mj_step excluded: "
+              "records, foot forces, clearances" + (", the winch drive" if "elastic" in name else "") + ")")
+        print(f"  references          {res.timings['references_s']:8.3f} s   (every step's, before the loop; "
+              "not in the loop time)")
         print(f"  margins after run   {res.timings['postprocess_s']:8.3f} s   (mu, mu_cables, nu every "
               f"{sim.SimOptions().margin_stride} steps; tipping moments)")
-        print(f"  whole run_plan      {total:8.3f} s   (model build, loop, margins, events, log file)")
-        if sim_s / loop < 10:
-            print(f"  goal not met: the tension distribution takes {dist_us / (loop / steps * 1e6):.0%} of each step")
+        print(f"  whole run_plan      {total:8.3f} s   (model build, references, loop, margins, events, log file)")
 
 
 if __name__ == "__main__":

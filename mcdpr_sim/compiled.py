@@ -15,7 +15,7 @@ import logging
 #: The modules whose numba kernels a paper run calls, with the layer they belong to.
 KERNEL_MODULES = {
     "analytic": ("mcdpr_sim.analytic._polytope_kernels", "mcdpr_sim.analytic._tension_set_kernels"),
-    "control": ("mcdpr_sim.control._distribution_kernels",),
+    "control": ("mcdpr_sim.control._distribution_kernels", "mcdpr_sim.control._loop_kernels"),
     "planner": ("planners._kernels",),
 }
 
@@ -66,10 +66,20 @@ def _warm_control() -> None:
     from mcdpr_sim.control.tension import FastDistributor
     from mcdpr_sim.robot import default_robot
 
+    from mcdpr_sim.robot import resolve_robot
+    from mcdpr_sim.sim.runner import SimOptions, run_scenario
+
     robot = default_robot()
     fast = FastDistributor(robot)
     for w in (np.array([0.0, robot.platform.mass * robot.gravity, 0.0]), np.array([0.0, 1e4, 0.0])):
         fast(robot.default_rho(), np.array([1.0, 1.0, 0.0]), w, None)   # inside; far outside: the fallback
+    # The fused closed loop (``_loop_kernels``): a few steps with ideal cables, elastic cables and
+    # friction-held bases, each of its paths once.
+    pose = np.array([1.0, 1.0, 0.0])
+    for r, opts in ((robot, SimOptions()), (robot, SimOptions(cable_model="elastic")),
+                    (resolve_robot("planar_fastkit_friction"), SimOptions())):
+        weight = np.array([0.0, r.platform.mass * r.gravity, 0.0])
+        run_scenario(r, np.array([0.0, 2.0]), pose, lambda t, w=weight: w, duration=0.005, options=opts)
 
 
 def _warm_planner() -> None:
@@ -83,10 +93,14 @@ def _warm_planner() -> None:
     # 4 points a segment, a coarse rho grid; a long dwell: the junction's window kernel too.
     tiny = dataclasses.replace(task, dwell=5.0,
                                segments=tuple(dataclasses.replace(s, n_points=4) for s in task.segments))
-    try:
-        plan_task(robot_for(task), tiny, rho_step=0.5, workers=1)
-    except PlanningError:                  # the kernels ran (and compiled) before any verdict
-        pass
+    from mcdpr_sim.robot import resolve_robot
+
+    # The rigid robot (the window DP) and a base with accel_max (the (rho, rho_dot) DP, planners.accel).
+    for robot in (robot_for(task), resolve_robot("planar_fastkit_friction")):
+        try:
+            plan_task(robot, tiny, rho_step=0.5, workers=1)
+        except PlanningError:              # the kernels ran (and compiled) before any verdict
+            pass
 
 
 WARM_UPS = {"analytic": _warm_analytic, "control": _warm_control, "planner": _warm_planner}

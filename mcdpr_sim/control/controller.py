@@ -184,6 +184,35 @@ class PoseReference:
         pva = B @ self._coef[j]                     # rows: pose, velocity, acceleration
         return pva[0], pva[1], pva[2], k, m
 
+    def at_times(self, t: np.ndarray):
+        """``at`` at every time of t (N,) s, vectorised: (pose (N, 3), velocity (N, 3),
+        acceleration (N, 3), point index (N,) int, mass (N,)), the same values as ``at`` per time
+        (the same operations element by element; the Hermite rows by one stacked matmul)."""
+        t = np.asarray(t, float)
+        N = len(t)
+        k = np.maximum(np.searchsorted(self.time, t, side="right") - 1, 0)
+        mass = self.mass[k]
+        pose = np.empty((N, 3))
+        vel = np.zeros((N, 3))
+        acc = np.zeros((N, 3))
+        before = np.ones(N, bool) if not self._tstart else t <= self._t[0]
+        after = ~before & (t >= self._t[-1])
+        pose[before], pose[after] = self.pose[0], self.pose[-1]
+        mid = np.flatnonzero(~before & ~after)
+        if mid.size:
+            ts = t[mid]
+            tstart = np.asarray(self._tstart, float)
+            j = np.maximum(np.searchsorted(tstart, ts, side="right") - 1, 0)
+            s = ts - tstart[j]
+            s2, s3 = s * s, s * s * s
+            B = np.zeros((mid.size, 3, 6))
+            B[:, 0, 0], B[:, 0, 1], B[:, 0, 2], B[:, 0, 3], B[:, 0, 4], B[:, 0, 5] = 1.0, s, s2, s3, s3 * s, s3 * s2
+            B[:, 1, 1], B[:, 1, 2], B[:, 1, 3], B[:, 1, 4], B[:, 1, 5] = 1.0, 2 * s, 3 * s2, 4 * s3, 5 * s3 * s
+            B[:, 2, 2], B[:, 2, 3], B[:, 2, 4], B[:, 2, 5] = 2.0, 6 * s, 12 * s2, 20 * s3
+            pva = np.matmul(B, self._coef[j])
+            pose[mid], vel[mid], acc[mid] = pva[:, 0], pva[:, 1], pva[:, 2]
+        return pose, vel, acc, k, mass
+
 
 def _hermite5(p0, v0, a0, p1, v1, a1, h) -> np.ndarray:
     """Coefficients (6, 3) of the quintic with the given end values on [0, h] (power basis in s)."""
@@ -267,6 +296,50 @@ class BaseReference:
         the speed change across the window, over its width)."""
         h = self.h
         return np.array([(b - a) / (2 * h) for a, b in zip(self._slope_list(t - h), self._slope_list(t + h))])
+
+    def _xF_times(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``_xF_list`` at every time of t (N,): (x (N, p), F (N, p)), the same operations."""
+        tl, x, F = self.t, self.x, self.F
+        t0, t1 = self._tl[0], self._tl[-1]
+        xo = np.empty((len(t), x.shape[1]))
+        Fo = np.empty_like(xo)
+        lo, hi = t <= t0, t >= t1
+        hi &= ~lo
+        mid = ~lo & ~hi
+        xo[lo], Fo[lo] = x[0], x[0] * (t[lo] - t0)[:, None]
+        xo[hi], Fo[hi] = x[-1], F[-1] + x[-1] * (t[hi] - t1)[:, None]
+        if mid.any():
+            tm = t[mid]
+            i = np.searchsorted(tl, tm, side="right") - 1
+            s = (tm - tl[i])[:, None]
+            xi, Fi, g = x[i], F[i], self.slope[i]
+            xo[mid] = xi + g * s
+            Fo[mid] = Fi + xi * s + 0.5 * g * s * s
+        return xo, Fo
+
+    def at_times(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``at`` at every time of t (N,) s, vectorised: (rho (N, p) m, rho_dot (N, p) m/s), the
+        same values as ``at`` per time."""
+        t = np.asarray(t, float)
+        h = self.h
+        xa, Fa = self._xF_times(t - h)
+        xb, Fb = self._xF_times(t + h)
+        h2 = 2 * h
+        return (Fb - Fa) / h2, (xb - xa) / h2
+
+    def acceleration_times(self, t: np.ndarray) -> np.ndarray:
+        """``acceleration`` at every time of t (N,) s: (N, p) m/s^2, the same values."""
+        t = np.asarray(t, float)
+        h = self.h
+
+        def slope(u):
+            out = np.zeros((len(u), self.x.shape[1]))
+            inside = (u > self._tl[0]) & (u < self._tl[-1])
+            if inside.any():
+                out[inside] = self.slope[np.searchsorted(self.t, u[inside], side="right") - 1]
+            return out
+
+        return (slope(t + h) - slope(t - h)) / (2 * h)
 
 
 def drive_command(rho_ref: float, rho_dot_ref: float, kp: float, kv: float) -> float:

@@ -132,6 +132,7 @@ from mcdpr_sim import mjcf
 from mcdpr_sim.analytic.ats import twist_margin
 from mcdpr_sim.analytic.aws import capacity_margin
 from mcdpr_sim.analytic.statics import tipping_moments
+from mcdpr_sim.control import _loop_kernels as lk
 from mcdpr_sim.control.base_speed import base_speeds
 from mcdpr_sim.control.controller import (
     BaseReference,
@@ -226,6 +227,10 @@ class SimOptions:
     max_speed : stop as diverging when any |qvel| exceeds this (m/s or rad/s).
     physics : ``mjcf.PhysicsOptions`` of the model.
     cable_model : ``"ideal"`` or ``"elastic"`` (module doc); None: the robot file's.
+    fused : run the fused loop (``_simulate_fused``: references precomputed for all steps, PD +
+        distribution + actuator commands in one compiled call); False runs the per-step Python
+        path (``_simulate_stepwise``), the reference the fused loop is tested against
+        (bit-identical logs, ``tests/sim/test_fused_loop.py``). Not written to the header.
     """
 
     controller: ControllerConfig = ControllerConfig()
@@ -237,6 +242,7 @@ class SimOptions:
     max_speed: float = 50.0
     physics: mjcf.PhysicsOptions = mjcf.DEFAULT_OPTIONS
     cable_model: str | None = None
+    fused: bool = True
 
 
 def cable_model_of(robot: Robot, opts: SimOptions) -> str:
@@ -396,6 +402,11 @@ class WrenchRamp:
         s = min(max(t - self.t_start, 0.0), self.t_stop - self.t_start)
         return np.asarray(self.w0, float) + self.rate * s * np.asarray(self.direction, float)
 
+    def at_times(self, t: np.ndarray) -> np.ndarray:
+        """w at every time of t (N,) s: (N, 3), the same values as ``__call__`` per time."""
+        s = np.minimum(np.maximum(np.asarray(t, float) - self.t_start, 0.0), self.t_stop - self.t_start)
+        return np.asarray(self.w0, float) + (self.rate * s)[:, None] * np.asarray(self.direction, float)
+
     def time_of(self, w_along: float) -> float:
         """Time (s) at which the ramp has advanced ``w_along`` (units of rate * s) along direction."""
         return self.t_start + w_along / self.rate
@@ -525,6 +536,16 @@ class PlanReference:
         """Reference base accelerations (p,) m/s^2 at t (a wheel drive's feedforward)."""
         return self.base_ref.acceleration(t)
 
+    def precompute(self, times: np.ndarray) -> dict:
+        """``at`` (and ``acc``, ``base_acceleration``) at every time of times (N,) s, vectorised:
+        a ``_reference_table`` dict (the fused loop's references, the same values as ``at``)."""
+        p, v, a, k, m = self.pose_ref.at_times(times)
+        inertia = self.I0 * m / self.m0
+        w = np.stack([m * a[:, 0], m * (a[:, 1] + self.g), inertia * a[:, 2]], -1)   # required_wrench
+        rho, rho_dot = self.base_ref.at_times(times)
+        return {"pose": p, "twist": v, "w_ff": w, "mass": m, "inertia": inertia, "point": k, "rho": rho,
+                "rho_dot": rho_dot, "f_ext": None, "acc": a, "base_acc": self.base_ref.acceleration_times(times)}
+
 
 class _ScenarioSource:
     point_valid = False
@@ -547,6 +568,21 @@ class _ScenarioSource:
 
     def base_acceleration(self, t) -> np.ndarray:
         return self.zp
+
+    def precompute(self, times: np.ndarray) -> dict:
+        """``at`` at every time of times (N,) s (``_reference_table``): the wrench program by its
+        ``at_times`` when it has one (``WrenchRamp``), else called per time, before the loop."""
+        N = len(times)
+        prog = getattr(self.wrench, "at_times", None)
+        if prog is not None:
+            w = np.asarray(prog(times), float)
+        else:
+            w = np.array([np.asarray(self.wrench(t), float) for t in np.asarray(times).tolist()]).reshape(N, 3)
+        return {"pose": np.broadcast_to(self.pose, (N, 3)), "twist": np.zeros((N, 3)), "w_ff": w,
+                "mass": np.full(N, float(self.m)), "inertia": np.full(N, float(self.I)),
+                "point": np.full(N, -1, np.int64), "rho": np.broadcast_to(self.rho, (N, len(self.rho))),
+                "rho_dot": np.zeros((N, len(self.rho))), "f_ext": self.weight - w, "acc": np.zeros((N, 3)),
+                "base_acc": np.zeros((N, len(self.rho)))}
 
 
 class BaseMotionReference:
@@ -580,13 +616,17 @@ class BaseMotionReference:
         rho, rho_dot, _ = self._base(t)
         return self.pose, self.zero, self.w, self.m, self.I, -1, rho, rho_dot, None
 
+    def precompute(self, times: np.ndarray) -> dict:
+        """``at`` at every time of times (N,) s (``_reference_table``), evaluated before the loop."""
+        return _tabulate(self, times)
+
 
 class TwistRampReference:
     """References of a twist ramp (``TwistRamp``) from rho (p,) m, pose (3,) at time t (s), as the
     controller follows them (``at``, the runner's source); ``state(t)`` gives (rho (p,), pose (3,),
     twist (3,), rho_dot (p,)) of the reference alone (for a prediction).
 
-    base ``"held"``: every base at rho, still. ``"free"``: the active base's speed follows
+    base ``"held"``: every base at rho, still. ``"free"``: each active base's speed follows
     ``base_speeds(robot, rho(t), pose(t), twist(t))`` (``control.base_speed``: the speed that keeps
     its cables furthest from their speed limits, within its speed bound) through a rate limiter
     of ``base_acc_max`` (m/s^2): that speed is proportional to the platform's, and would ask a
@@ -615,25 +655,32 @@ class TwistRampReference:
         self.dt = float(dt)
         self._rho = np.broadcast_to(rho, (n, len(rho))).copy()
         self._rho_dot = np.zeros((n, len(rho)))
-        j = robot.active_base
-        if base == "free" and j is not None:
-            lo, hi = robot.bases[j].rho_min, robot.bases[j].rho_max
+        act = robot.active_bases                                # each active base, one at a time
+        if base == "free" and act:
+            lo = [robot.bases[j].rho_min for j in act]
+            hi = [robot.bases[j].rho_max for j in act]
             dv = base_acc_max * dt
 
             def speed(k, r, prev):
                 t = k * dt
-                v = base_speeds(robot, r, self._pose(t), self.ramp.speed(t) * self.d)[j]
-                if (r[j] >= hi and v > 0) or (r[j] <= lo and v < 0):
-                    v = 0.0                                     # at its bound: the base stops
-                return min(max(v, prev - dv), prev + dv)
+                vs = base_speeds(robot, r, self._pose(t), self.ramp.speed(t) * self.d)
+                out = []
+                for i, j in enumerate(act):
+                    v = vs[j]
+                    if (r[j] >= hi[i] and v > 0) or (r[j] <= lo[i] and v < 0):
+                        v = 0.0                                 # at its bound: the base stops
+                    out.append(min(max(v, prev[i] - dv), prev[i] + dv))
+                return out
 
-            r, v = rho.copy(), 0.0
+            r, v = rho.copy(), [0.0] * len(act)
             for k in range(n):
-                self._rho[k, j], self._rho_dot[k, j] = r[j], v
                 nxt = r.copy()
-                nxt[j] = r[j] + dt * v                          # predictor for the next speed
+                for i, j in enumerate(act):
+                    self._rho[k, j], self._rho_dot[k, j] = r[j], v[i]
+                    nxt[j] = r[j] + dt * v[i]                   # predictor for the next speed
                 v1 = speed(k + 1, nxt, v)
-                r[j] = min(max(r[j] + 0.5 * dt * (v + v1), lo), hi)
+                for i, j in enumerate(act):
+                    r[j] = min(max(r[j] + 0.5 * dt * (v[i] + v1[i]), lo[i]), hi[i])
                 v = v1
 
     def _pose(self, t: float) -> np.ndarray:
@@ -660,6 +707,10 @@ class TwistRampReference:
         self.acc = self.ramp.acceleration(t) * self.d
         w = required_wrench(self.m, self.I, self.acc, self.g)
         return self._pose(t), self.ramp.speed(t) * self.d, w, self.m, self.I, -1, rho, rho_dot, None
+
+    def precompute(self, times: np.ndarray) -> dict:
+        """``at`` at every time of times (N,) s (``_reference_table``), evaluated before the loop."""
+        return _tabulate(self, times)
 
 
 # --------------------------------------------------------------------------- the loop
@@ -842,8 +893,335 @@ class _Wheels:
             out_force[j], out_limit[j], out_limited[j] = applied, limit, abs(f) > limit
 
 
+# --------------------------------------------------------------------------- the fused loop
+
+
+#: Keys of a reference table (``_reference_table``): per step, what ``source.at`` returns (pose,
+#: twist, w_ff, mass, inertia, point, rho, rho_dot, f_ext or None), ``source.acc`` and
+#: ``source.base_acceleration``.
+_TABLE_KEYS = ("pose", "twist", "w_ff", "mass", "inertia", "point", "rho", "rho_dot", "f_ext", "acc", "base_acc")
+
+
+def _tabulate(source, times: np.ndarray) -> dict:
+    """A reference table of a time-only source by its own ``at`` per time (before the loop)."""
+    rows = []
+    for t in np.asarray(times, float).tolist():
+        p, v, w, m, inertia, k, rho, rho_dot, f_ext = source.at(t)
+        rows.append((p, v, w, m, inertia, k, rho, rho_dot, f_ext, np.array(source.acc, float),
+                     np.asarray(source.base_acceleration(t), float)))
+    N = len(rows)
+    out = {}
+    for i, key in enumerate(_TABLE_KEYS):
+        col = [r[i] for r in rows]
+        if key == "f_ext":
+            out[key] = None if N == 0 or col[0] is None else np.array(col, float).reshape(N, 3)
+        elif key == "point":
+            out[key] = np.array(col, np.int64).reshape(N)
+        else:
+            out[key] = np.array(col, float).reshape((N,) + np.shape(col[0]) if N else (0,))
+    return out
+
+
+def _reference_table(source, times: np.ndarray) -> dict | None:
+    """References for every step (``_TABLE_KEYS``) from ``source.precompute(times)``, or None for a
+    source without one (or whose ``precompute`` returns None: it depends on the state), which the
+    fused loop then asks per step. The table is spot-checked against ``source.at`` at a few times
+    (first, last, a spread between): a mismatch (a source changed without its ``precompute``) falls
+    back to ``_tabulate``, so the fused loop never follows other references than the per-step path."""
+    pre = getattr(source, "precompute", None)
+    table = pre(times) if pre is not None else None
+    if table is None or len(times) == 0:
+        return table
+    for n in sorted(set(np.linspace(0, len(times) - 1, 7).astype(int).tolist())):
+        t = float(times[n])
+        p, v, w, m, inertia, k, rho, rho_dot, f_ext = source.at(t)
+        same = (np.array_equal(table["pose"][n], p) and np.array_equal(table["twist"][n], v)
+                and np.array_equal(table["w_ff"][n], w) and table["mass"][n] == m
+                and table["inertia"][n] == inertia and table["point"][n] == k
+                and np.array_equal(table["rho"][n], rho) and np.array_equal(table["rho_dot"][n], rho_dot)
+                and (f_ext is None) == (table["f_ext"] is None)
+                and (f_ext is None or np.array_equal(table["f_ext"][n], f_ext))
+                and np.array_equal(table["acc"][n], source.acc)
+                and np.array_equal(table["base_acc"][n], source.base_acceleration(t)))
+        if not same:
+            return _tabulate(source, times)
+    return table
+
+
+def _pack_references(R: np.ndarray, rows, table: dict, dynamic: bool) -> None:
+    """Write table rows (a slice or index) into the kernel's reference matrix R (``_loop_kernels``)."""
+    p = table["rho"].shape[-1]
+    o = lk.R_RHO
+    R[rows, lk.R_POSE:lk.R_POSE + 3] = table["pose"]
+    R[rows, lk.R_TWIST:lk.R_TWIST + 3] = table["twist"]
+    R[rows, lk.R_WFF:lk.R_WFF + 3] = table["w_ff"]
+    R[rows, lk.R_MASS] = table["mass"]
+    R[rows, lk.R_INERTIA] = table["inertia"]
+    R[rows, o:o + p] = table["rho"]
+    R[rows, o + p:o + 2 * p] = table["rho_dot"]
+    if dynamic:
+        R[rows, o + 2 * p:o + 3 * p] = table["base_acc"]
+    if table["f_ext"] is not None:
+        fm, tm = frames.wrench_to_mj(table["f_ext"])
+        R[rows, o + 3 * p:o + 3 * p + 3] = fm
+        R[rows, o + 3 * p + 3:o + 3 * p + 6] = tm
+    R[rows, o + 3 * p + 6:o + 3 * p + 9] = table["acc"]
+
+
+def _fusable(controller: Controller) -> bool:
+    """Whether the fused loop's kernel applies: the compiled closed form (4 cables) and a (4,) tau_ref."""
+    fast = getattr(controller, "_fast", None)
+    return (type(fast).__name__ == "FastDistributor"
+            and (controller.tau_ref is None or np.shape(controller.tau_ref) == (4,)))
+
+
+def _state_stop(data, t: float, n: int, opts: SimOptions, bt) -> Stop | None:
+    """The loop's state checks (non-finite, diverging, fallen) in Python: the Stop, or None."""
+    qpos, qvel = data.qpos, data.qvel
+    s2 = float(qvel.dot(qvel))
+    if not math.isfinite(float(qpos.dot(qpos)) + s2) and not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+        return Stop("instability", t, n, "non-finite state (NaN or inf in qpos/qvel)")
+    if s2 > opts.max_speed ** 2 * 0.999:
+        vmax = float(np.abs(qvel).max())
+        if vmax > opts.max_speed:
+            return Stop("instability", t, n, f"diverging state: |qvel| = {vmax:.3g} > {opts.max_speed}")
+    tilt = qpos[bt]
+    if max(abs(x) for x in tilt.tolist()) > opts.stop_tilt_rad:
+        return Stop("fallen", t, n, f"base tilt {tilt.tolist()} rad beyond {opts.stop_tilt_rad} rad")
+    return None
+
+
+def _simulate_fused(robot: Robot, model, data, idx, controller: Controller, source, n_steps: int,
+                    opts: SimOptions, t0: float = 0.0, winches: _Winches | None = None):
+    """The loop with the references of every step computed before it (``_reference_table``) and
+    the state checks, PD, distribution and actuator commands of a step in one compiled call
+    (``_loop_kernels.control_step``), what the step applied read by another
+    (``_loop_kernels.record_step``); the per-step Python left: the platform mass when the plan
+    changes it, the numpy distribution where the kernel declines, the winch controller and drive
+    (elastic cables), the wheel drive and the tangential foot forces (friction), ``mj_step``.
+    Same log as ``_simulate_stepwise``, bit for bit (``tests/sim/test_fused_loop.py``)."""
+    dt = float(model.opt.timestep)
+    q, p, F = robot.n_cables, robot.n_bases, len(idx.foot_geom)
+    nq, nv = model.nq, model.nv
+    rows = row_names(robot, controller.mode)
+    m_rows = len(rows)
+    row_pos = {nm: i for i, nm in enumerate(rows)}
+    # Per-step matrices (``_loop_kernels`` module doc), split into the log's columns after the loop.
+    S = np.zeros((n_steps, nq + nv))
+    rec = np.zeros((n_steps, lk.rec_columns(q, p)))
+    meas = np.zeros((n_steps, 2 * q + 3 * F))
+    o_st, o_mask, o_df = lk.REC_TAU + q, lk.REC_TAU + q + 1, lk.REC_TAU + q + 2
+    Sq, Sv = S[:, :nq], S[:, nq:]
+    Lff, Lfc, Lft = meas[:, 2 * q:2 * q + F], meas[:, 2 * q + F:2 * q + 2 * F], meas[:, 2 * q + 2 * F:]
+    Ldf, Ltl, Ltlim = rec[:, o_df:o_df + p], rec[:, o_df + p:o_df + 2 * p], rec[:, o_df + 2 * p:o_df + 3 * p]
+    o_w = o_df + 3 * p                                 # the winches' columns: torque, speed ref, 1 / L, limited
+    Lwtc, Lwsr, Lsl = rec[:, o_w:o_w + q], rec[:, o_w + q:o_w + 2 * q], rec[:, o_w + 3 * q:o_w + 4 * q]
+    pq, pv = _index(idx.platform_qpos), _index(idx.platform_dof)
+    bx, bv, bt = _index(idx.base_qpos[:, 0]), _index(idx.base_dof[:, 0]), _index(idx.base_qpos[:, 2])
+    act = _index(idx.tension_actuator)
+    holds = mjcf.base_holds(robot, opts.physics)
+    drives = [(j, int(a)) for j, a in enumerate(idx.drive_actuator) if a >= 0 and holds[j] == "rigid"]
+    ratio = [float(-model.actuator_biasprm[a, 2]) / float(model.actuator_gainprm[a, 0]) for _, a in drives]  # kv/kp
+    wheels = _Wheels(model, data, robot, idx, holds, opts.physics) if "friction" in holds else None
+    dynamic = "friction" in holds                      # the distribution's base accelerations (stepwise doc)
+    if idx.floor_geom < 0:
+        raise ValueError("the model has no floor geom; build it with scene=True")
+    feet = [(int(g), idx.floor_geom) for g in idx.foot_geom]
+    foot_forces = _FootForces(model, idx)
+    foot_geom = np.asarray(idx.foot_geom, np.int64)
+    foot_of = np.full(model.ngeom, -1, np.int64)
+    foot_of[foot_geom] = np.arange(F)
+    # Clearances in the compiled record when every foot is a sphere and the floor a plane (the
+    # plane-sphere distance, the same operations as mj_geomDistance's); mj_geomDistance otherwise.
+    clearance = bool(np.all(model.geom_type[foot_geom] == mujoco.mjtGeom.mjGEOM_SPHERE)
+                     and model.geom_type[idx.floor_geom] == mujoco.mjtGeom.mjGEOM_PLANE)
+    # Wheel drives in the compiled step (``_loop_kernels.wheel_drives``: _Wheels.command's operations);
+    # the tangential foot forces in the compiled record unless the cone is pyramidal (mj_contactForce).
+    wheel_i, wheel_f = [], []
+    for j, a_, wdr, mu, cab, ex, att, feet_j in (wheels.drives if wheels is not None else []):
+        wheel_i += [j, a_, len(cab), len(feet_j)] + list(cab) + list(ex) + list(att) + list(feet_j)
+        wheel_f += [wdr.mass, wdr.kp, wdr.kv, wdr.force_max, mu]
+    forces_mode = (lk.FORCES_NORMAL if wheels is None else
+                   lk.FORCES_NONE if foot_forces.pyramidal else lk.FORCES_TANGENTIAL)
+    winch_i, winch_f = {}, {}
+    if winches is not None:
+        Lwt = np.zeros((n_steps, q))
+        wd, wc, ck = winches.drive, winches.controller, winches.kinematics
+        dq, dv, motor, radius = winches.drum_qpos, winches.drum_dof, winches.motor, winches.radius
+        zp = [0.0] * p
+        # The winch controller and drive in the compiled step (``_loop_kernels.winch_control`` and
+        # ``winch_limits``: CableKinematics.lists, WinchController.torque_lists, WinchDrive.step's loops).
+        winch_i = {"winch_rows": wd._rows, "cable_j": [c[4] for c in ck._cables]}
+        winch_f = {"kinematics": [c[:4] for c in ck._cables], "winch_controller": wc._cables,
+                   "winch_drive": wd._consts}
+        gains = wc.gains
+        winch_c = {"winch": 1, "stretch": gains.compensate_stretch, "friction_ff": gains.friction_feedforward,
+                   "inertia_ff": gains.inertia_feedforward}
+    # References of every step (time-only sources), in the kernel's layout.
+    t_ref = _time.perf_counter()
+    times = t0 + np.arange(n_steps) * dt
+    table = _reference_table(source, times)
+    R = np.zeros((n_steps, lk.ref_columns(p)))
+    point = np.full(n_steps, -1, np.int32)
+    has_fext = True
+    if table is not None:
+        _pack_references(R, slice(None), table, dynamic)
+        has_fext = table["f_ext"] is not None
+        acc_ref, base_acc = table["acc"], table["base_acc"]
+        point[:] = table["point"]
+    else:                                              # state-dependent source: asked per step
+        acc_ref, base_acc = np.zeros((n_steps, 3)), np.zeros((n_steps, p))
+    mass, inertia_of = R[:, lk.R_MASS].tolist(), R[:, lk.R_INERTIA].tolist()
+    t_ref = _time.perf_counter() - t_ref
+    o = lk.R_RHO
+    Rp, Rv, Rr, Rrd = R[:, :3], R[:, 3:6], R[:, o:o + p], R[:, o + p:o + 2 * p]
+    # The kernels' constants (``_loop_kernels.pack_constants``).
+    fast = controller._fast
+    (exit_local, attach_local, cable_base, base_c, tau_min, tau_max, tipping, margin, min_length, singular_tol,
+     parallel_tol, active_tol, feas_tol, combos, combos_box) = fast._consts
+    Ci, Cf = lk.pack_constants(
+        {"body": idx.platform_body, "has_fext": has_fext, "write_ctrl": winches is None, "n_drives": len(drives),
+         "q": q, "p": p, "m": m_rows, "tipping": tipping, "F": F, "floor": idx.floor_geom, "clearance": clearance,
+         "forces": forces_mode, "pyramidal": foot_forces.pyramidal, "n_wheels": len(wheel_f) // 5,
+         **(winch_c if winches is not None else {})},
+        {"pq": idx.platform_qpos, "pv": idx.platform_dof, "bx": idx.base_qpos[:, 0], "bt": idx.base_qpos[:, 2],
+         "act": idx.tension_actuator, "drive_base": [j for j, _ in drives], "drive_actuator": [a for _, a in drives],
+         "ten": idx.tendon, "feet": foot_geom, "cable_base": cable_base, "combos": combos, "combos_box": combos_box,
+         "foot_of": foot_of, "bv": idx.base_dof[:, 0], "wheels": wheel_i, **winch_i},
+        controller._kp + controller._kd + [opts.max_speed, opts.max_speed ** 2, opts.stop_tilt_rad, margin,
+                                           min_length, singular_tol, parallel_tol, active_tol, feas_tol],
+        {"drive_ratio": ratio, "exit_local": exit_local, "attach_local": attach_local, "base_c": base_c,
+         "tau_min": tau_min, "tau_max": tau_max,
+         "ref": fast._ref if controller.tau_ref is None else controller.tau_ref,
+         "foot_radius": model.geom_size[foot_geom, 0], "wheels": wheel_f,
+         "normal0": wheels.normal0 if wheels is not None else np.zeros(F), **winch_f})
+    # Live views of MuJoCo's fixed buffers (allocated once by mj_makeData).
+    qpos, qvel, ctrl, xfrc = data.qpos, data.qvel, data.ctrl, data.xfrc_applied
+    af, tlen, xpos, xmat, sxpos = data.actuator_force, data.ten_length, data.geom_xpos, data.geom_xmat, data.site_xpos
+    warn = data.warning.number
+    step, record, limits = lk.control_step, lk.record_step, lk.winch_limits
+    geom_distance, mj_step = mujoco.mj_geomDistance, mujoco.mj_step
+    mj_step1, mj_step2, mj_fwd_actuation = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_fwdActuation
+    perf = _time.perf_counter
+    m_cur = None
+    stop = None
+    t_ctrl = 0.0
+    wall0 = perf()
+    n = 0
+    for n in range(n_steps):
+        c0 = perf()
+        if table is None:                              # the per-step path of a state-dependent source
+            t = t0 + n * dt
+            p_ref, v_ref, w_ff, m, inertia, k, rho_ref, rho_dot_ref, f_ext = source.at(t)
+            acc_ref[n], base_acc[n] = source.acc, source.base_acceleration(t)
+            point[n] = k
+            one = {"pose": p_ref, "twist": v_ref, "w_ff": w_ff, "mass": m, "inertia": inertia, "rho": rho_ref,
+                   "rho_dot": rho_dot_ref, "f_ext": np.zeros(3) if f_ext is None else f_ext,
+                   "base_acc": base_acc[n], "acc": acc_ref[n]}
+            _pack_references(R, n, one, dynamic)
+            mass[n], inertia_of[n] = m, inertia
+        if mass[n] != m_cur and not np.count_nonzero(warn):   # the plan's mass changes: after the
+            stop = _state_stop(data, t0 + n * dt, n, opts, bt)  # state checks, as the stepwise loop
+            if stop is not None:
+                break
+            _set_platform_mass(model, data, idx, mass[n], inertia_of[n])
+            m_cur = mass[n]
+        code = step(n, qpos, qvel, ctrl, xfrc, warn, sxpos, S, R, rec, meas, Ci, Cf)
+        if code:
+            t = t0 + n * dt
+            if code == lk.DECLINED:                    # the numpy path (odd inputs, a singular W)
+                try:
+                    sol = controller.tensions(Sq[n][bx], Sq[n][pq], rec[n, :3], base_acc[n] if dynamic else None)
+                except ValueError as exc:              # bad shapes only; reported, never raised
+                    stop = Stop("instability", t, n, f"tension distribution failed: {exc}")
+                    break
+                rec[n, lk.REC_WDIST:lk.REC_WDIST + 3], rec[n, lk.REC_RES] = sol.wrench, sol.residual
+                rec[n, lk.REC_TAU:o_st] = sol.tau
+                rec[n, o_st], rec[n, o_mask] = int(sol.status), sum(1 << row_pos[nm] for nm in sol.active)
+                if winches is None:
+                    ctrl[act] = frames.tension_to_ctrl(sol.tau)
+                if wheels is not None:                 # the compiled step returned before its wheels
+                    wheels.command(data, Sq[n][bx], Sv[n][bv], Rr[n], Rrd[n], base_acc[n], sol.tau,
+                                   Lff[n - 1] if n else wheels.normal0, Ldf[n], Ltl[n], Ltlim[n])
+            else:
+                if code == lk.WARNING:                 # raised by the previous step
+                    names = [mujoco.mjtWarning(i).name for i, c in enumerate(data.warning.number) if c > 0]
+                    stop = Stop("instability", (t0 + (n - 1) * dt) + dt, n, "MuJoCo warning: " + ", ".join(names))
+                elif code == lk.BAD_WRENCH:
+                    stop = Stop("instability", t, n, f"non-finite commanded wrench {rec[n, :3].tolist()} "
+                                "(reference or program)")
+                else:
+                    stop = _state_stop(data, t, n, opts, bt) or Stop("instability", t, n, "state check")
+                break
+        t_ctrl += perf() - c0
+        if winches is None:
+            mj_step(model, data)
+        elif code == 0:                                # the compiled winch control ran: WinchDrive.step
+            mj_step1(model, data)
+            mj_fwd_actuation(model, data)
+            limits(ctrl, af, qvel, rec[n], Ci, Cf)
+            mj_step2(model, data)
+            Lwt[n] = af[motor]
+        else:                                          # a declined step: the Python winch path
+            row, vrow = Sq[n], Sv[n]
+            lens, ld, ldd = ck.lists(row[bx], Rp[n], Rrd[n], Rv[n], zp, acc_ref[n])
+            theta, omega = winches.angles_speeds(row, vrow)
+            torque, speed_ref = wc.torque_lists(rec[n, lk.REC_TAU:o_st], lens, ld, theta, omega, ldd)
+            wd.step(data, torque)
+            Lwtc[n], Lwsr[n], Lwt[n], Lsl[n] = torque, speed_ref, af[motor], wd.speed_limited
+        # Record what the step applied at t (tensions, lengths, clearances, foot forces).
+        con = data.contact
+        record(n, af, tlen, xpos, xmat, con.geom, con.efc_address, con.dim, con.frame, data.efc_force, Ci, Cf, meas)
+        if wheels is not None and not forces_mode:     # pyramidal cone: mj_contactForce
+            Lff[n], Lft[n] = foot_forces.with_tangential(model, data)
+        if not clearance:
+            Lfc[n] = [geom_distance(model, data, g, fl, 1.0, None) for g, fl in feet]
+    else:
+        n = n_steps
+        if n and np.count_nonzero(warn):               # a warning of the last step
+            names = [mujoco.mjtWarning(i).name for i, c in enumerate(data.warning.number) if c > 0]
+            stop = Stop("instability", (t0 + (n - 1) * dt) + dt, n, "MuJoCo warning: " + ", ".join(names))
+    if stop is None:
+        stop = Stop("completed", t0 + n * dt, n)
+    wall = perf() - wall0
+    Sq, Sv, R, rec, meas = Sq[:n], Sv[:n], R[:n], rec[:n], meas[:n]
+    L = {"time": t0 + np.arange(n) * dt, "pose": Sq[:, pq], "pose_ref": Rp[:n].copy(), "twist": Sv[:, pv],
+         "twist_ref": Rv[:n].copy(), "rho": Sq[:, bx], "rho_dot": Sv[:, bv], "rho_ref": Rr[:n].copy(),
+         "tilt": Sq[:, bt], "tau": meas[:, :q].copy(), "length": meas[:, q:2 * q].copy(),
+         "foot_force": Lff[:n].copy(), "foot_clearance": Lfc[:n].copy(),
+         "w_ff": R[:, lk.R_WFF:lk.R_WFF + 3].copy(), "w_cmd": rec[:, lk.REC_WCMD:lk.REC_WCMD + 3].copy(),
+         "w_dist": rec[:, lk.REC_WDIST:lk.REC_WDIST + 3].copy(), "residual": rec[:, lk.REC_RES].copy(),
+         "qpos": Sq.copy(), "platform_mass": R[:, lk.R_MASS].copy(), "point": point[:n],
+         "status": rec[:, o_st].astype(np.int8),
+         "active": ((rec[:, o_mask].astype(np.int64)[:, None] >> np.arange(m_rows)) & 1).astype(bool)}
+    for key in ("pose", "twist", "rho", "rho_dot", "tilt"):    # own, contiguous arrays (views of S otherwise)
+        L[key] = np.array(L[key], float)
+    if winches is not None:
+        L["tau_cmd"] = rec[:, lk.REC_TAU:o_st].copy()
+        L["winch_speed_ref"], L["winch_torque"], L["speed_limited"] = Lwsr[:n].copy(), Lwt[:n], Lsl[:n] != 0.0
+    if wheels is not None:
+        L["drive_force"], L["traction_limit"] = Ldf[:n].copy(), Ltl[:n].copy()
+        L["rho_dot_ref"] = Rrd[:n].copy()
+        L["foot_tangential"], L["traction_limited"] = Lft[:n].copy(), Ltlim[:n] != 0.0
+    if winches is not None:                            # drum states at t, from the same copies
+        L["winch_speed"] = Sv[:, dv] / radius
+        L["free_length"] = winches.wi.L0 - Sq[:, dq]
+    return L, stop, {"loop_s": wall, "controller_s": t_ctrl, "steps": n, "references_s": t_ref}
+
+
 def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_steps: int,
               opts: SimOptions, t0: float = 0.0, winches: _Winches | None = None):
+    """The loop (module doc): fused (``_simulate_fused``) unless ``opts.fused`` is False or the
+    distributor is not the compiled closed form (robots with other than 4 cables, a tau_ref of
+    another shape): then the per-step path (``_simulate_stepwise``). Same logs either way."""
+    if opts.fused and _fusable(controller):
+        return _simulate_fused(robot, model, data, idx, controller, source, n_steps, opts, t0, winches)
+    return _simulate_stepwise(robot, model, data, idx, controller, source, n_steps, opts, t0, winches)
+
+
+def _simulate_stepwise(robot: Robot, model, data, idx, controller: Controller, source, n_steps: int,
+                       opts: SimOptions, t0: float = 0.0, winches: _Winches | None = None):
+    """The per-step Python loop (``SimOptions(fused=False)``): the fused loop's reference."""
     dt = float(model.opt.timestep)
     q, p, F = robot.n_cables, robot.n_bases, len(idx.foot_geom)
     rows = row_names(robot, controller.mode)
@@ -1057,6 +1435,7 @@ def _foot_k(idx) -> list[int]:
 
 def _options_dict(opts: SimOptions) -> dict:
     d = asdict(opts)
+    d.pop("fused", None)         # how the loop runs, not what it computes (the logs are the same)
     d["controller"]["mode"] = Mode(opts.controller.mode).value
     d["controller"]["kp"] = opts.controller.gains.kp.tolist()
     d["controller"]["kd"] = opts.controller.gains.kd.tolist()
