@@ -14,6 +14,16 @@ ATS = {t : exists qdot within limits with A t = B qdot}, passive bases still.
 With one active base the only free variable beside t is its speed, which is
 eliminated exactly (Fourier-Motzkin) as for the AWS. nu is the capacity margin
 of the RTS vertices against the ATS facets (Eq. 33), units mixing m/s and rad/s.
+
+Several active bases (two degrees of kinematic redundancy and more): the lifted set lives in
+(t, lam_1 .. lam_a), one speed per active base, and each speed is eliminated in turn (last base
+first), each a one-variable Fourier-Motzkin step (``polytope.eliminate_scalar``). A cable rides
+one base, so lam_k appears only in the rows of base k's cables and its own speed bound: the
+pairs of step k are those rows' ordered pairs (indices into the original rows, which every step
+keeps in its first slots), and a step's new rows are free of every other speed. The result is
+the exact projection with m + sum_k P_k slots (q = 4, two bases with two cables each: 12 + 30 +
+30 = 72), not the m^4 of blind repeated elimination. One active base keeps its original code
+path (bit-identical results).
 """
 
 from __future__ import annotations
@@ -85,30 +95,93 @@ class ATS:
 
 
 def _lifted(robot: Robot, rho, pose):
-    """Rows M [t, lam] <= d in (t, active-base speed); and the cable-degeneracy flag."""
+    """Rows M [t, lam] <= d in (t, active-base speeds lam (a,)); and the cable-degeneracy flag.
+
+    Row order: q cable rows ldot_i <= s_i, q rows -ldot_i <= s_i, then per active base k (in
+    ``robot.active_bases`` order) +lam_k <= vmax_k, -lam_k <= vmax_k. With no active base a single
+    zero column stands for lam (vmax = 0), as with one."""
     a = robot.arrays
     geo = cable_geometry(robot, rho, pose)
     At = np.swapaxes(wrench_matrix_from(geo), -1, -2)              # (..., q, 3) = W^T
-    j = robot.active_base
-    e = geo.u[..., 0] * (a.cable_base == j) if j is not None else np.zeros_like(geo.length)
+    act = robot.active_bases
     batch = geo.length.shape[:-1]
     s = np.broadcast_to(a.speed_max, batch + (robot.n_cables,))
-    vmax = a.rho_dot_max[j] if j is not None else 0.0
-    # ldot = e lam - W^T t in [-s, s];  |lam| <= vmax.
-    M = np.concatenate([
-        np.concatenate([-At, e[..., None]], -1),
-        np.concatenate([At, -e[..., None]], -1),
-        np.broadcast_to(np.array([[0, 0, 0, 1.0], [0, 0, 0, -1.0]]), batch + (2, 4)),
-    ], -2)
-    d = np.concatenate([s, s, np.full(batch + (2,), vmax)], -1)
+    if len(act) <= 1:
+        j = act[0] if act else None
+        e = geo.u[..., 0] * (a.cable_base == j) if j is not None else np.zeros_like(geo.length)
+        vmax = a.rho_dot_max[j] if j is not None else 0.0
+        # ldot = e lam - W^T t in [-s, s];  |lam| <= vmax.
+        M = np.concatenate([
+            np.concatenate([-At, e[..., None]], -1),
+            np.concatenate([At, -e[..., None]], -1),
+            np.broadcast_to(np.array([[0, 0, 0, 1.0], [0, 0, 0, -1.0]]), batch + (2, 4)),
+        ], -2)
+        d = np.concatenate([s, s, np.full(batch + (2,), vmax)], -1)
+    else:
+        na = len(act)
+        E = geo.u[..., 0][..., :, None] * (a.cable_base[:, None] == np.asarray(act)[None, :])   # (..., q, a)
+        bounds = np.zeros((2 * na, 3 + na))
+        for k in range(na):
+            bounds[2 * k, 3 + k], bounds[2 * k + 1, 3 + k] = 1.0, -1.0
+        M = np.concatenate([
+            np.concatenate([-At, E], -1),
+            np.concatenate([At, -E], -1),
+            np.broadcast_to(bounds, batch + bounds.shape),
+        ], -2)
+        vmax = np.repeat(a.rho_dot_max[list(act)], 2)
+        d = np.concatenate([s, s, np.broadcast_to(vmax, batch + (2 * na,))], -1)
     M, d, _ = normalise_rows(M, d)
     return M, d, geo.degenerate.any(-1)
+
+
+def elimination_pairs(robot: Robot) -> tuple[np.ndarray, ...]:
+    """Row pairs (P_k, 2) of each Fourier-Motzkin step of ``ats``, in elimination order (module doc).
+
+    One active base (or none): every ordered pair of the 2q + 2 rows, one step. Several: one step
+    per active base, last base first, over the rows of that base's cables and its speed bound."""
+    q, act = robot.n_cables, robot.active_bases
+    m = 2 * q + 2 * max(len(act), 1)
+    if len(act) <= 1:
+        return (_all_pairs(m),)
+    steps = []
+    for k in reversed(range(len(act))):
+        cab = np.flatnonzero(robot.arrays.cable_base == act[k])
+        rows = np.concatenate([cab, cab + q, [2 * q + 2 * k, 2 * q + 2 * k + 1]]).astype(np.int64)
+        steps.append(np.array([(i, j) for i in rows for j in rows if i != j], dtype=np.int64))
+    return tuple(steps)
+
+
+def slot_rows(robot: Robot, slot: int) -> tuple[int, ...]:
+    """The rows of ``_lifted`` (one, or a pair) whose combination is ATS slot ``slot`` of the fast method."""
+    m = 2 * robot.n_cables + 2 * max(len(robot.active_bases), 1)
+    if slot < m:
+        return (int(slot),)
+    off = m
+    for pairs in elimination_pairs(robot):
+        if slot < off + len(pairs):
+            return tuple(int(r) for r in pairs[slot - off])
+        off += len(pairs)
+    raise IndexError(f"slot {slot} beyond the {off} slots of the ATS of robot {robot.name!r}")
+
+
+def _project(robot: Robot, M: np.ndarray, d: np.ndarray, batch: tuple[int, ...]) -> HalfSpaces:
+    """Eliminate the base speeds from M [t, lam] <= d (``elimination_pairs``): half-spaces in t."""
+    steps = elimination_pairs(robot)
+    if len(steps) == 1:
+        return eliminate_scalar_unchecked(M[..., :3], M[..., 3], d, steps[0], batch)
+    A, off = M, d
+    infeasible = np.zeros(batch, bool)
+    for pairs in steps:                                   # the last column is the speed eliminated
+        hs = eliminate_scalar_unchecked(A[..., :-1], A[..., -1], off, pairs, batch)
+        A, off = hs.normals, hs.offsets
+        infeasible = infeasible | hs.infeasible
+    return HalfSpaces(A, off, infeasible)
 
 
 def ats(robot: Robot, rho: np.ndarray, pose: np.ndarray, *, exact: bool = False) -> ATS:
     """ATS at configurations rho (..., p), pose (..., 3); ``exact`` prunes to facets."""
     M, d, degenerate = _lifted(robot, rho, pose)
-    hs = eliminate_scalar_unchecked(M[..., :3], M[..., 3], d, _all_pairs(M.shape[-2]), degenerate.shape)
+    hs = _project(robot, M, d, degenerate.shape)
     status = np.full(degenerate.shape, Status.OK, dtype=np.int8)
     status[hs.infeasible] = Status.EMPTY
     status[degenerate] = Status.DEGENERATE_CABLE

@@ -14,16 +14,19 @@ row (ats order)    condition, tight                        name, sense, kind
                                                            "speed saturation"
 q .. 2q-1          ldot_i = -speed_max_i                   "<cable> speed", "reel in",
                                                            "speed saturation"
-2q, 2q+1           rho_dot_j = +/- rho_dot_max_j           "<base> speed", "+x" / "-x",
-                                                           "base speed bound"
+2q+2k, 2q+2k+1     rho_dot_j = +/- rho_dot_max_j           "<base> speed", "+x" / "-x",
+                   (j the k-th active base)                "base speed bound"
 =================  =====================================  ==================================
+
+(one active base: k = 0 only; several: the rows of each, ``ats.elimination_pairs`` and
+``ats.slot_rows`` map a fast-method slot to its rows).
 
 with ldot_i = u_i,x rho_dot_j - (W^T t)_i the cable's length rate (``ats.cable_rates``; u from
 the attachment to the exit, positive ldot pays out). A cable row predicts the winch of that
 cable at its speed limit (speed saturation); a base row says that the active base is at its
 speed bound there, so the cable it pairs with cannot be helped any further.
 
-``base``: ``"free"`` is the ATS of ``ats`` (the active base moves within its speed bound,
+``base``: ``"free"`` is the ATS of ``ats`` (the active bases move within their speed bounds,
 passive bases still); ``"held"`` holds every base (rho_dot = 0): only the cable rows, the ATS of
 a robot whose bases are all braked.
 """
@@ -35,10 +38,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mcdpr_sim.analytic import inputs
-from mcdpr_sim.analytic.ats import _lifted, ats
+from mcdpr_sim.analytic.ats import _lifted, ats, slot_rows
 from mcdpr_sim.analytic.aws import Status
 from mcdpr_sim.analytic.geometry import cable_geometry, wrench_matrix_from
-from mcdpr_sim.analytic.polytope import _all_pairs
 from mcdpr_sim.robot import Robot
 
 #: Base models of ``twist_ray_exits``: the active base free within its speed bound, or held.
@@ -52,8 +54,10 @@ _PARALLEL = 1e-12
 class TwistRayExit:
     """s_star (scale of d, e.g. m/s for a unit translation; inf if the ray never leaves, 0 when
     the ATS is not OK), the twist there (3,) (m/s, m/s, rad/s), the base speeds (p,) m/s at the
-    exit (the active base's is unique where its row or a pair with it is tight; else the middle of
-    its feasible interval ``rho_dot_range`` (m/s); held bases 0), the tight row names (e.g.
+    exit (an active base's is unique where its row or a pair with it is tight; else the middle of
+    its feasible interval ``rho_dot_range`` (m/s), the first active base's; ``rho_dot_ranges``
+    holds one interval per active base, in ``robot.active_bases`` order; held bases 0), the tight
+    row names (e.g.
     ("c12 speed", "mb2 speed")), their senses ("pay out" / "reel in" for a cable, "+x" / "-x"
     for a base), kinds ("speed saturation" / "base speed bound") and the ATS status."""
 
@@ -65,6 +69,7 @@ class TwistRayExit:
     senses: tuple[str, ...]
     kinds: tuple[str, ...]
     status: int
+    rho_dot_ranges: tuple[tuple[float, float], ...] = ()
 
     @property
     def cables(self) -> tuple[str, ...]:
@@ -77,9 +82,10 @@ def _row(robot: Robot, row: int) -> tuple[str, str, str]:
     q = robot.n_cables
     if row < 2 * q:
         return f"{robot.cables[row % q].name} speed", "pay out" if row < q else "reel in", "speed saturation"
-    j = robot.active_base
-    base = robot.bases[j].name if j is not None else "base"
-    return f"{base} speed", "+x" if row == 2 * q else "-x", "base speed bound"
+    act = robot.active_bases
+    k = (row - 2 * q) // 2
+    base = robot.bases[act[k]].name if k < len(act) else "base"
+    return f"{base} speed", "+x" if (row - 2 * q) % 2 == 0 else "-x", "base speed bound"
 
 
 def _args(robot, rho, pose, direction, base):
@@ -135,29 +141,32 @@ def twist_ray_exits(robot: Robot, rho: np.ndarray, pose: np.ndarray, direction: 
         return []
     s = _crossings(A.halfspaces.normals, A.halfspaces.offsets, d)
     M, dv, _ = _lifted(robot, rho, pose)                                  # rows M [t, lam] <= dv
-    m = M.shape[0]
-    pairs = _all_pairs(m)
-    j = robot.active_base
+    act = robot.active_bases
     out = []
     for slot in np.argsort(s, kind="stable"):
         if not np.isfinite(s[slot]):
             break
-        rows = (int(slot),) if slot < m else tuple(int(r) for r in pairs[slot - m])
+        rows = slot_rows(robot, int(slot))
         t = s[slot] * d
         rho_dot = np.zeros(p)
         rng = (0.0, 0.0)
-        if j is not None:
-            # The active base's feasible speeds at t: M[:, :3] t + M[:, 3] lam <= dv.
-            b, r = M[:, 3], dv - M[:, :3] @ t
+        ranges = []
+        for k, j in enumerate(act):
+            # Base j's feasible speeds at t: M[:, :3] t + M[:, 3 + k] lam_k <= dv over the rows
+            # holding lam_k (each row holds one base's speed at most: ats module doc).
+            b, r = M[:, 3 + k], dv - M[:, :3] @ t
             up, down = b > 1e-12, b < -1e-12
             hi = float(np.min(r[up] / b[up])) if up.any() else np.inf
             lo = float(np.max(r[down] / b[down])) if down.any() else -np.inf
             lo, hi = min(lo, hi), max(lo, hi)                             # touching: equal up to round-off
-            rng = (lo, hi)
+            ranges.append((lo, hi))
             rho_dot[j] = 0.5 * (lo + hi)
+        if ranges:
+            rng = ranges[0]
         named = [_row(robot, r) for r in rows]
         out.append(TwistRayExit(float(s[slot]), t, rho_dot, rng, tuple(x[0] for x in named),
-                                tuple(x[1] for x in named), tuple(x[2] for x in named), int(A.status)))
+                                tuple(x[1] for x in named), tuple(x[2] for x in named), int(A.status),
+                                tuple(ranges)))
     return out
 
 

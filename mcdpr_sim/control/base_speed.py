@@ -34,10 +34,13 @@ _VERTICAL = 1e-12
 
 def base_speeds(robot: Robot, rho, pose, twist) -> np.ndarray:
     """Base speeds (p,) m/s for one configuration (rho (p,) m, pose (3,)) and twist (3,) (module doc):
-    lam* for the active base, 0 for the others (and for every base when none is active)."""
+    lam* for each active base, 0 for the others (and for every base when none is active).
+
+    Several active bases: a cable's rate depends on its own base's speed alone, so the minimax
+    separates and each active base's lam* is found as for one, from its own cables."""
     rho_dot = np.zeros(robot.n_bases)
-    j = robot.active_base
-    if j is None or robot.bases[j].rho_dot_max <= 0.0:
+    act = [j for j in robot.active_bases if robot.bases[j].rho_dot_max > 0.0]
+    if not act:
         return rho_dot
     twist = np.asarray(twist, float)
     geo = cable_geometry(robot, rho, pose)
@@ -45,11 +48,17 @@ def base_speeds(robot: Robot, rho, pose, twist) -> np.ndarray:
     u, r = geo.u, geo.r
     rxu = r[:, 0] * u[:, 1] - r[:, 1] * u[:, 0]
     wt = u[:, 0] * twist[0] + u[:, 1] * twist[1] + rxu * twist[2]          # (W^T t)_i
+    for j in act:
+        rho_dot[j] = _speed(u, wt, a, j, float(robot.bases[j].rho_dot_max))
+    return rho_dot
+
+
+def _speed(u: np.ndarray, wt: np.ndarray, a, j: int, vmax: float) -> float:
+    """lam* of base j (module doc) from the cable directions u (q, 2) and rates (W^T t) (q,)."""
     on = (a.cable_base == j) & (np.abs(u[:, 0]) > _VERTICAL)
     if not on.any():
-        return rho_dot
+        return 0.0
     e, c = u[on, 0] / a.speed_max[on], wt[on] / a.speed_max[on]           # fractions: |e lam - c|
-    vmax = float(robot.bases[j].rho_dot_max)
     cand = [0.0, vmax, -vmax, *(c / e).tolist()]
     n = len(e)
     for i in range(n):
@@ -61,5 +70,4 @@ def base_speeds(robot: Robot, rho, pose, twist) -> np.ndarray:
     lam = np.clip(np.array(cand), -vmax, vmax)
     f = np.abs(e[None, :] * lam[:, None] - c[None, :]).max(1)
     best = np.flatnonzero(f <= f.min() * (1.0 + 1e-12) + 1e-15)
-    rho_dot[j] = float(lam[best[np.argmin(np.abs(lam[best]))]])
-    return rho_dot
+    return float(lam[best[np.argmin(np.abs(lam[best]))]])

@@ -181,9 +181,23 @@ class Robot:
         raise KeyError(name)
 
     @property
+    def active_bases(self) -> tuple[int, ...]:
+        """Indices of the active bases, in base order (() when all are passive)."""
+        return tuple(j for j, b in enumerate(self.bases) if b.is_active)
+
+    @property
     def active_base(self) -> int | None:
-        """Index of the (single) active base, or None when all are passive."""
-        idx = [j for j, b in enumerate(self.bases) if b.is_active]
+        """Index of the (single) active base, or None when all are passive.
+
+        Raises RobotFileError on a robot with several active bases (two degrees of kinematic
+        redundancy): the callers of this property plan or drive one base; use ``active_bases``."""
+        idx = self.active_bases
+        if len(idx) > 1:
+            src = f"{self.source}: " if self.source else ""
+            names = ", ".join(repr(self.bases[j].name) for j in idx)
+            raise RobotFileError(f"{src}bases: robot {self.name!r} has {len(idx)} active bases ({names}) but this "
+                                 "command handles one active base; make all bases but one passive, or use the "
+                                 "two-active-base planner (planners.two_bases)")
         return idx[0] if idx else None
 
     def default_rho(self) -> np.ndarray:
@@ -455,7 +469,9 @@ def _unique(names: list[str], where: str) -> None:
 def robot_from_dict(data: dict, source: str = "") -> Robot:
     """Build and validate a Robot from a parsed TOML table (see ``load_robot``).
 
-    Accepts any number of cables (>= 3) and bases: the generic projection
+    Accepts any number of cables (>= 3) and bases, any of them active (two active bases: the
+    analysis, the simulator and ``planners.two_bases``; ``Robot.active_base`` refuses them for the
+    one-base commands with one line). The generic projection
     (``mcdpr_sim.analytic.projection``) handles them. The commands need 4 cables: see
     ``require_supported``, which ``load_robot`` applies.
     """
@@ -470,9 +486,6 @@ def robot_from_dict(data: dict, source: str = "") -> Robot:
     )
     bases = tuple(_parse_base(b, f"bases[{j}]") for j, b in enumerate(_tables(data, "bases", "mobile base")))
     _unique([b.name for b in bases], "bases")
-    if sum(b.is_active for b in bases) > 1:
-        raise _fail("bases", "more than one active base", "this model has one degree of kinematic redundancy: "
-                    "make all bases but one passive")
     bmap = {b.name: b for b in bases}
     raw_cables = _tables(data, "cables", "cable")
     cables = tuple(_parse_cable(c, f"cables[{i}]", bmap, platform) for i, c in enumerate(raw_cables))

@@ -211,8 +211,9 @@ CASES: dict[str, tuple[Callable, tuple[str, ...]]] = {
     "inverted rho bounds": (base(1, "rho_min = 1.1", "rho_min = 4.5"), ("bases[1].rho_min", "rho_max")),
     "rho outside bounds": (base(1, "rho = 1.1", "rho = 5.0"), ("bases[1].rho", "outside")),
     "passive base with a speed": (base(0, "rho = 0.0", "rho = 0.0\nrho_dot_max = 0.1"), ("bases[0].role", "passive")),
-    "two active bases": (base(0, 'role = "passive"', 'role = "active"\nrho_min = -1.0\nrho_max = 0.0\n'
-                                                     'rho_dot_max = 0.1'), ("bases:", "more than one active")),
+    "two active bases that can overlap": (base(0, 'role = "passive"', 'role = "active"\nrho_min = -1.0\n'
+                                                                      'rho_max = 0.5\nrho_dot_max = 0.1'),
+                                          ("bases[0].rho_max", "overlap within their bounds")),
     "duplicate base names": (base(1, 'name = "mb2"', 'name = "mb1"'), ("bases[1].name", "duplicate")),
     "unknown base of a cable": (cable(2, 'base = "mb2"', 'base = "mb9"'), ("cables[2].base", "unknown base")),
     "unknown exit of a cable": (cable(0, 'exit = "upper"', 'exit = "top"'), ("cables[0].exit", "no exit")),

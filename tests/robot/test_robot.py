@@ -42,8 +42,9 @@ BAD = {
     "rho outside bounds": (lambda d: d["bases"][1].update(rho=5.0), "bases[1].rho"),
     "inverted rho bounds": (lambda d: d["bases"][1].update(rho_min=4.5), "bases[1].rho_min"),
     "unknown role": (lambda d: d["bases"][1].update(role="driven"), "bases[1].role"),
-    "two active bases": (lambda d: d["bases"][0].update(role="active", rho_min=-1.0, rho_max=0.0,
-                                                         rho_dot_max=0.1), "more than one active"),
+    # Two active bases load (planners.two_bases); ranges that let them collide still do not.
+    "two active bases that can overlap": (lambda d: d["bases"][0].update(role="active", rho_min=-1.0, rho_max=0.5,
+                                                                          rho_dot_max=0.1), "bases[0].rho_max"),
     "overlapping bases": (lambda d: d["bases"][1].update(rho=0.5, rho_min=0.5), "overlap"),
     "duplicate cable": (lambda d: d["cables"][1].update(name="c11"), "cables[1].name"),
     "zero tau_max": (lambda d: d["cables"][0].update(tau_max=0.0), "cables[0].tau_max"),
