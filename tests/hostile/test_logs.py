@@ -224,7 +224,7 @@ def test_read_log_raises_one_error_type(valid, tmp_path):
 def test_valid_log_round_trips_with_writable_arrays(valid):
     path, header, arrays = valid
     h, a = logs.read_log(path)
-    assert h == header and set(a) == set(logs.ARRAYS)
+    assert h == header and set(logs.ARRAYS) <= set(a) <= set(logs.ARRAYS) | set(logs.MASS_ARRAYS)
     for k in a:
         np.testing.assert_array_equal(a[k], arrays[k])
         assert a[k].flags.writeable
