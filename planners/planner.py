@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mcdpr_sim.robot import Robot
-from mcdpr_sim.robot.description import require_supported
+from mcdpr_sim.robot.description import PLANNER_CABLES, require_supported
 from mcdpr_sim.robot.errors import InputError
 
 from .dp import Scheme, solve
@@ -100,7 +100,7 @@ def check_plannable(robot: Robot, task: Task, *, rho_step: float | None = None) 
     ``--quick`` replaces t_step); the maps and time sets fit the limits (``maps.check_work``); the
     path stays in the workspace (``check_workspace``).
     """
-    require_supported(robot, "the planner")
+    require_supported(robot, "the planner", (PLANNER_CABLES, PLANNER_CABLES))
     if robot.active_base is None:
         src = f"{robot.source}: " if robot.source else ""
         raise PlanningError(f"{src}robot {robot.name!r} has no active base: nothing to plan (all bases passive); "

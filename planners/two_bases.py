@@ -53,7 +53,7 @@ import numpy as np
 from mcdpr_sim.analytic.ats import ats, twist_margin
 from mcdpr_sim.analytic.aws import aws, capacity_margin
 from mcdpr_sim.robot import Robot
-from mcdpr_sim.robot.description import require_supported
+from mcdpr_sim.robot.description import PLANNER_CABLES, require_supported
 from mcdpr_sim.robot.errors import InputError
 
 from . import _two_bases_kernels as _k2
@@ -161,7 +161,7 @@ def reach_of(robot: Robot, task: Task) -> tuple[float, float]:
 def check_two_base_plannable(robot: Robot, task: Task, steps: tuple[float, float] | None = None
                              ) -> tuple[float, float]:
     """Raise TwoBasePlanningError (or the task's errors) unless ``plan_two_bases`` can run; the steps."""
-    require_supported(robot, "the two-base planner")
+    require_supported(robot, "the two-base planner", (PLANNER_CABLES, PLANNER_CABLES))
     src = f"{robot.source}: " if robot.source else ""
     if len(robot.active_bases) != 2:
         raise TwoBasePlanningError(f"{src}robot {robot.name!r} has {len(robot.active_bases)} active bases; the "

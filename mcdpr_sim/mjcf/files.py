@@ -44,7 +44,11 @@ def static_tensions(robot: Robot) -> np.ndarray:
         raise _fail(robot.source or robot.name, "no tensions hold the platform at the file's configuration "
                     f"(rho = {rho.tolist()}, pose = {pose.tolist()})",
                     "move the bases (rho) or check the tension limits")
-    return np.asarray(sol.tau, float)
+    a = robot.arrays
+    tau = np.asarray(sol.tau, float)
+    # A cable at its lower limit up to round-off (1e-14 N from the distribution's projection) is
+    # written as that limit: the keyframe's few significant digits cannot round-trip 1e-14.
+    return np.where(np.abs(tau - a.tau_min) <= 1e-9 * np.maximum(np.abs(a.tau_max), 1.0), a.tau_min, tau)
 
 
 #: The scene's hold on the platform's rotation (a joint equality ``phi = phi_0``, soft). With the

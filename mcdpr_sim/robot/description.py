@@ -53,7 +53,8 @@ MAX_GRAVITY = 100.0        # gravity (m/s^2): ten times the Earth's
 MAX_WINCH_VALUE = 1e9      # any winch number (SI): a 100 mm steel rope's EA is ~1e9 N; the rest is far smaller
 #: Cables that every command needs today: the fast AWS (``analytic.aws``), the closed-form tension
 #: distribution and the planner's base scheme rely on exactly one degree of redundancy.
-SUPPORTED_CABLES = 4
+PLANNER_CABLES = 4         # the planners: one degree of redundancy per active base
+MIN_CABLES, MAX_CABLES, MAX_CABLES_PER_BASE = 4, 8, 4   # the analysis, simulator, validation (require_supported)
 
 
 class RobotFileError(InputError):
@@ -549,25 +550,34 @@ def _check_base_spans(bases: tuple[Base, ...]) -> None:
                         "tighten the bounds so the contact spans stay apart")
 
 
-def require_supported(robot: Robot, what: str = "mcdpr") -> Robot:
-    """``robot`` if ``what`` (a command: "the planner", "the simulator", ...) can handle it; else
-    RobotFileError with the reason. Today every command needs SUPPORTED_CABLES (4) cables: the fast
-    AWS, the closed-form tension distribution and the planner assume one degree of redundancy."""
+def require_supported(robot: Robot, what: str = "mcdpr", cables: tuple[int, int] = (MIN_CABLES, MAX_CABLES)) -> Robot:
+    """``robot`` if ``what`` (a command: "the planner", "the simulator", ...) can handle its cable
+    count, ``cables`` = (least, most); else RobotFileError with the reason. The analysis, the
+    simulator and the validation take MIN_CABLES (4: at least one degree of redundancy) to
+    MAX_CABLES (8) cables with at most MAX_CABLES_PER_BASE (4) on a base (the per-base polytopes of
+    ``analytic.aws_any``); the planners take exactly PLANNER_CABLES (4)."""
     q = robot.n_cables
-    if q != SUPPORTED_CABLES:
-        src = f"{robot.source}: " if robot.source else ""
-        raise RobotFileError(f"{src}cables: robot {robot.name!r} has {q} cables but {what} handles exactly "
-                             f"{SUPPORTED_CABLES} (one degree of redundancy for a 3-DoF platform); give "
-                             f"{SUPPORTED_CABLES} [[cables]] tables (other counts: only the library's generic "
+    lo, hi = cables
+    src = f"{robot.source}: " if robot.source else ""
+    if not lo <= q <= hi:
+        span = f"exactly {lo}" if lo == hi else f"{lo} to {hi}"
+        why = ("one degree of redundancy for a 3-DoF platform" if lo == hi == PLANNER_CABLES else
+               "at least one degree of redundancy for a 3-DoF platform, and the tested range of the analysis")
+        raise RobotFileError(f"{src}cables: robot {robot.name!r} has {q} cables but {what} handles {span} ({why}); "
+                             f"give {span} [[cables]] tables (other counts: only the library's generic "
                              "projection, mcdpr_sim.analytic.projection)")
+    per_base = max(sum(c.base == b.name for c in robot.cables) for b in robot.bases)
+    if per_base > MAX_CABLES_PER_BASE:
+        raise RobotFileError(f"{src}cables: a base of robot {robot.name!r} carries {per_base} cables but {what} "
+                             f"handles at most {MAX_CABLES_PER_BASE} per base; spread them over the bases")
     return robot
 
 
 def load_robot(path: str | Path, *, supported: bool = True) -> Robot:
     """Load a robot description from a TOML file (SI units). Raises RobotFileError.
 
-    supported : also ``require_supported`` (4 cables), as every command needs; False loads any
-        valid robot (for the library's generic projection).
+    supported : also ``require_supported`` (4 to 8 cables, at most 4 a base), as every command needs;
+        False loads any valid robot (for the library's generic projection).
     """
     robot = load_toml(path, RobotFileError, "robot", "scenarios/robots/planar_fastkit.toml", robot_from_dict)
     return require_supported(robot) if supported else robot

@@ -61,6 +61,8 @@ from mcdpr_sim.robot import ROBOTS_DIR, Robot, load_robot
 #: groups (issue 13) hold the bases by friction alone (``mjcf`` "friction" holds): in classic mode
 #: a base physically slides (a measured displacement) or tips; in tipping mode the distribution
 #: keeps every base in its friction cone and reports the sliding facet. Three robots, mu_f 0.2-0.5.
+#: six_cables (issue 17): three cables per base, the AWS of ``analytic.aws_any``, the active-set
+#: distribution.
 GROUPS: tuple[tuple[str, ...], ...] = (
     ("planar_fastkit", "tipping"),
     ("tension_floor", "tipping"),
@@ -77,6 +79,8 @@ GROUPS: tuple[tuple[str, ...], ...] = (
     ("asymmetric_friction", "classic"),
     ("wide_bases_friction", "classic"),
     ("wide_bases_friction", "tipping"),
+    ("six_cables", "tipping"),
+    ("six_cables", "classic"),
 )
 #: Cable models of a case (``sim.runner``'s).
 CABLES = ("ideal", "elastic")

@@ -180,9 +180,9 @@ CASES: dict[str, tuple[Callable, tuple[str, ...]]] = {
     "huge integer": (sub("gravity = 9.81", "gravity = " + "9" * 5000), ("not a usable TOML value",)),
     "missing file": (OnPath(lambda p: None), ("no such robot file",)),
     # --- cable counts the commands cannot handle ---
-    "3 cables": (without_cables(3), ("cables:", "3 cables", "exactly 4")),
-    "5 cables": (with_extra_cables(1), ("cables:", "5 cables", "exactly 4")),
-    "204 cables": (with_extra_cables(200), ("cables:", "204 cables", "exactly 4")),
+    "3 cables": (without_cables(3), ("cables:", "3 cables", "4 to 8")),
+    "9 cables": (with_extra_cables(5), ("cables:", "9 cables", "4 to 8")),
+    "204 cables": (with_extra_cables(200), ("cables:", "204 cables", "4 to 8")),
     "base without cables": (without_cables(0, 1), ("cables:", "carries no cable")),
     # --- physically meaningless geometry ---
     "exit below ground": (base(0, "lower = [0.35, 0.75]", "lower = [0.35, -0.75]"),

@@ -164,11 +164,9 @@ def _five_cables(d):
     d["cables"].append(extra)
 
 
-def test_cable_counts_other_than_four_load_for_the_library_only(tmp_path):
+def test_cable_counts_load_within_the_supported_range(tmp_path):
     """robot_from_dict and load_robot(supported=False) keep any count (the generic projection
-    handles it); load_robot refuses it by default, since every command needs 4 cables."""
-    import tomllib
-
+    handles it); load_robot takes 4 to 8 cables (the analysis, the simulator), the planner exactly 4."""
     from support import DEFAULT_FILE
 
     from mcdpr_sim.robot.description import require_supported
@@ -176,16 +174,16 @@ def test_cable_counts_other_than_four_load_for_the_library_only(tmp_path):
     d = _mutate(_five_cables)
     r = robot_from_dict(d)
     assert r.n_cables == 5
+    assert require_supported(r) is r
     with pytest.raises(RobotFileError, match=r"^cables: robot 'planar_fastkit' has 5 cables but the planner "
                                              r"handles exactly 4"):
-        require_supported(r, "the planner")
-    text = DEFAULT_FILE.read_text() + ('\n[[cables]]\nname = "c5"\nbase = "mb2"\nexit = "upper"\n'
-                                       'attachment = "lower_right"\ntau_min = 0.0\ntau_max = 45.0\nspeed_max = 2.0\n')
-    f = tmp_path / "five.toml"
-    f.write_text(text)
-    assert tomllib.loads(text)["cables"][4]["name"] == "c5"
-    assert load_robot(f, supported=False).n_cables == 5
-    with pytest.raises(RobotFileError, match=rf"^{f}: cables: .*5 cables"):
+        require_supported(r, "the planner", (4, 4))
+    extra = "".join(f'\n[[cables]]\nname = "c{k}"\nbase = "mb2"\nexit = "upper"\nattachment = "lower_right"\n'
+                    f"tau_min = 0.0\ntau_max = 45.0\nspeed_max = 2.0\n" for k in range(5, 10))
+    f = tmp_path / "nine.toml"
+    f.write_text(DEFAULT_FILE.read_text() + extra)
+    assert load_robot(f, supported=False).n_cables == 9
+    with pytest.raises(RobotFileError, match=rf"^{f}: cables: .*9 cables but mcdpr handles 4 to 8"):
         load_robot(f)
     assert require_supported(default_robot()) is not None
 
