@@ -34,7 +34,7 @@ def static_tensions(robot: Robot) -> np.ndarray:
     (``default_pose``): the controller's distribution (``control.tension.distribute``, tipping
     mode) of the platform's weight. The committed models put them in their ``initial``
     keyframe's ctrl, so that a model opened in a viewer stands (the platform stays put)."""
-    from mcdpr_sim.control.tension import Mode, distribute   # the generator's use of the controller
+    from mcdpr_sim.control.tension import Mode, distribute  # the generator's use of the controller
 
     rho = robot.default_rho()
     pose = default_pose(robot, rho)
