@@ -8,6 +8,8 @@
     mcdpr view      look at a plan or a log in MuJoCo's interactive viewer (needs a display)
     mcdpr validate  predicted margins against simulated events: campaign and report
     mcdpr models    write the MuJoCo models (MJCF) of the shipped robots, or of your robot files
+    mcdpr study     model-mismatch study: event probability against the predicted margin
+    mcdpr sweep     design sweep: planner and simulation per robot design
 
 ``simulate``, ``render`` and ``view`` take the robot from the plan or log (which record it)
 when ``--robot`` is not given.
@@ -764,6 +766,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=str(RENDERS / "models"),
                    help="output folder (default renders/models; `make models` passes --out models)")
     p.set_defaults(fn=cmd_models)
+    from mcdpr_sim.validation.commands import add_study_parser, add_sweep_parser
+
+    add_study_parser(sub)
+    add_sweep_parser(sub)
     for p in sub.choices.values():
         _add_verbosity(p)
     return ap
