@@ -51,7 +51,7 @@ for (same dataclass, same recomputed ``case_key``), whose name and kind match, t
 has its kind's schema (``SCHEMAS``: required fields, types, finite numbers except where
 the producers write NaN or Infinity) and whose derived fields agree with the fields
 they are derived from (``_consistency``). A cached crash (an ``"error"`` result) is
-retried. Anything else is recomputed, one stderr line per rejected file says why,
+retried. Anything else is recomputed, one warning per rejected file (logger ``mcdpr.validation``) says why,
 and ``summary["cache"]`` counts them: ``{"loaded", "recomputed", "rejected": {reason:
 count}, "temp_files_removed"}``, and ``"waited"`` (of the recomputed, those another campaign
 ran and this one loaded) when there were any. A freshly computed result that fails its own schema
@@ -78,12 +78,12 @@ import contextlib
 import dataclasses
 import enum
 import json
+import logging
 import math
 import os
 import re
 import socket
 import stat
-import sys
 import time
 import uuid
 from collections import Counter
@@ -118,6 +118,9 @@ from .static import (
 )
 from .tolerances import TOL
 
+#: Notices (rejected cache files, shared folders): WARNING on logger ``mcdpr.validation``, one line
+#: each; the command line shows them as ``mcdpr: ...`` and hides them under ``-q``.
+LOG = logging.getLogger("mcdpr.validation")
 DEFAULT_OUT = Path("renders") / "validation"     # of the current directory
 SEED = 2024
 #: Bytes; a cached case is a few kB (static) or ~100 kB (trajectory, thinned series): 40x that.
@@ -585,7 +588,7 @@ def _write(path: Path, result: dict) -> None:
     try:
         jsonio.write_atomic(path, json.dumps(result, allow_nan=True))   # the cache keeps NaN as NaN
     except OSError as exc:                          # e.g. a folder in the way: the campaign goes on uncached
-        print(f"validation cache: could not write {path}: {exc}", file=sys.stderr)
+        LOG.warning("validation cache: could not write %s: %s", path, exc)
 
 
 # --------------------------------------------------------------------------- claims (module doc)
@@ -807,8 +810,7 @@ def load_cached(cases: list, cache_dir: Path, stats: CacheStats | None = None) -
             stats.loaded += 1
         except Rejected as exc:
             stats.rejected[exc.reason] += 1
-            print(f"validation cache: {path}: rejected, {exc.reason}: {exc.detail}; recomputing {c.name}",
-                  file=sys.stderr)
+            LOG.warning("validation cache: %s: rejected, %s: %s; recomputing %s", path, exc.reason, exc.detail, c.name)
             out.append(None)
     return out
 
@@ -827,8 +829,8 @@ def _verify(path: Path, case, result: dict) -> None:
     try:
         check_cached(path, case)
     except Rejected as exc:
-        print(f"validation cache: {path}: {exc.reason} after its worker wrote it ({exc.detail}); writing the "
-              "result the client received", file=sys.stderr)
+        LOG.warning("validation cache: %s: %s after its worker wrote it (%s); writing the result the client "
+                    "received", path, exc.reason, exc.detail)
         _write(path, result)
 
 
@@ -872,8 +874,8 @@ def _drive(engine, todo: list, results: list, stats: CacheStats, bar) -> None:
                 who = (payload.get("host"), payload.get("pid"))
                 if who not in told:
                     told.add(who)
-                    print(f"validation: cases are being run by another campaign in this folder (host {who[0]}, "
-                          f"pid {who[1]}): waiting for their results instead of running them", file=sys.stderr)
+                    LOG.warning("validation: cases are being run by another campaign in this folder (host %s, pid %s): "
+                                "waiting for their results instead of running them", *who)
                 continue
             if outcome is Outcome.FOUND:
                 stats.waited += 1

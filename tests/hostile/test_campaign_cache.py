@@ -161,14 +161,14 @@ CORRUPTIONS = {
 
 
 @pytest.mark.parametrize("name", list(CORRUPTIONS))
-def test_corrupted_case_is_recomputed(name, copy, capsys):
+def test_corrupted_case_is_recomputed(name, copy, caplog):
     out, clean_summary = copy
     corrupt, reason = CORRUPTIONS[name]
     target, other = out / "cases" / f"{KEYS[0]}.json", out / "cases" / f"{KEYS[1]}.json"
     corrupt(target, other)
-    capsys.readouterr()
-    summary = _run(out)
-    err = capsys.readouterr().err
+    with caplog.at_level("WARNING", logger="mcdpr.validation"):
+        summary = _run(out)
+    err = "\n".join(r.getMessage() for r in caplog.records if r.name == "mcdpr.validation")
     assert _stable(summary) == _stable(clean_summary)
     assert summary["cache"]["loaded"] == 1 and summary["cache"]["recomputed"] == 1
     assert summary["cache"]["rejected"] == {reason: 1}
