@@ -27,7 +27,8 @@ MATCH_TOL = 1e-9
 N_FAR = 100         # per robot (5 shipped robots: 500 far-outside cases)
 N_EDGE = 20         # per robot: boundary crossings, each tried at 3 distances outside
 
-ROBOT_NAMES = sorted(p.stem for p in ROBOTS_DIR.glob("*.toml"))
+#: The shipped 4-cable robots (the closed form's fallback; other counts take the active set's).
+ROBOT_NAMES = sorted(p.stem for p in ROBOTS_DIR.glob("*.toml") if resolve_robot(p.stem).n_cables == 4)
 
 
 def _config(robot, rng):
