@@ -346,6 +346,11 @@ def cmd_plan(a) -> int:
     task = load_task(a.task) if a.task else default_task()
     if a.robot is not None:                 # --robot overrides the task's robot
         task = dataclasses.replace(task, robot=str(resolve_robot(a.robot).source))
+    from planners.paper_case import robot_for
+
+    robot = robot_for(task)
+    if len(robot.active_bases) == 2:        # two degrees of kinematic redundancy: the two-base planner
+        return _plan_two_bases(a, robot, task)
     preflight(task, quick=a.quick, convergence=a.convergence)    # refusals first
     LOG.info("plan: task %s, robot %s, output under %s", a.task or "the paper case (default)",
              task.robot or "planar_fastkit (default)", a.out)
@@ -356,6 +361,38 @@ def cmd_plan(a) -> int:
             + (["--robot", a.robot] if a.robot is not None else [])
             + ([] if a.convergence else ["--no-convergence"]) + (["--quiet"] if a.quiet else []))
     return planners_main(argv)
+
+
+def _plan_two_bases(a, robot, task) -> int:
+    """``mcdpr plan`` for a robot with two active bases (``planners.two_bases``): OUT/plans/P1..P3.json
+    and OUT/summary.json (t1_min, t2_min, the selected pairs, timings), printed as JSON."""
+    import dataclasses
+
+    from planners.export import write_plan
+    from planners.paper_case import QUICK_T_STEP
+    from planners.two_bases import check_two_base_plannable, plan_dict_two, plan_two_bases
+
+    if a.quick:
+        task = dataclasses.replace(task, t_step=QUICK_T_STEP)
+    check_two_base_plannable(robot, task)    # refusals (one line) before any work
+    LOG.info("plan: two active bases (%s), task %s, output under %s", robot.name, task.name, a.out)
+    t0 = time.perf_counter()
+    res = plan_two_bases(robot, task)
+    out = Path(a.out)
+    plans = {}
+    for s in res.selection:
+        plans[s.label] = str(write_plan(out / "plans" / f"{s.label}.json",
+                                        plan_dict_two(robot, task, res.maps, res.schemes[s.label], s.label)))
+    ts = res.time_sets
+    summary = {"robot": robot.name, "task": task.name, "active_bases": [robot.bases[j].name for j in robot.active_bases],
+               "t1_min_s": ts.t1_min, "t2_min_s": ts.t2_min, "feasible_pairs": int(ts.feasible.sum()),
+               "pairs": int(ts.feasible.size),
+               "selected": {s.label: {"t1_s": s.t1, "t2_s": s.t2, "f1_s": s.f1, "f2": s.f2, "plan": plans[s.label]}
+                            for s in res.selection},
+               "timings_s": res.timings, "wall_s": time.perf_counter() - t0}
+    jsonio.write_atomic(out / "summary.json", jsonio.dumps(summary, indent=1))
+    _emit(jsonio.dumps(summary, indent=2))
+    return 0
 
 
 def _save_log(out: Path, res) -> tuple[Path, str | None]:

@@ -325,3 +325,41 @@ def test_errors_under_verbose_are_one_line_after_the_stages(capsys):
     lines = capsys.readouterr().err.splitlines()
     assert lines[0].startswith("mcdpr: margin: robot planar_fastkit (")              # the stage before it
     assert [ln for ln in lines if "error" in ln] == [lines[-1]] and "--rho: expected 2" in lines[-1], lines
+
+
+TINY_TWO_BASE_TASK = """
+name = "tiny_left_pick"
+[path]
+points = [[0.55, 0.8], [0.3, 1.2], [1.2, 0.8]]
+phi = 0.0
+[[segments]]
+name = "pick"
+mass = 1.0
+points = 5
+[[segments]]
+name = "place"
+mass = 2.5
+points = 5
+[time]
+law = "quintic"
+sampling = "time"
+t_max = [6.0, 6.0]
+t_step = 1.0
+dwell = 0.0
+"""
+
+
+def test_plan_takes_a_robot_with_two_active_bases_and_simulate_follows_it(tmp_path, capsys):
+    """`mcdpr plan` routes a two-active-base robot to planners.two_bases; its plan runs closed loop."""
+    from pathlib import Path
+
+    robot = Path(__file__).resolve().parents[1] / "scenarios" / "two_bases" / "two_active.toml"
+    task = tmp_path / "tiny.toml"
+    task.write_text(TINY_TWO_BASE_TASK)
+    assert main(["-q", "plan", "--robot", str(robot), "--task", str(task), "--out", str(tmp_path / "p")]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["active_bases"] == ["mb1", "mb2"] and summary["t1_min_s"] > 0
+    plan = Path(summary["selected"]["P1"]["plan"])
+    assert main(["-q", "simulate", str(plan), "--out", str(tmp_path / "run.npz")]) == 0
+    run = json.loads(capsys.readouterr().out)
+    assert run["stop"] == "completed" and run["events"] == []
