@@ -1,6 +1,6 @@
 """Two active bases, end to end (issue 17, item 3): plan, compare with one active base, simulate.
 
-Robot ``scenarios/two_bases/two_active.toml`` (the paper robot with mb1 driven too, rho_1 in
+Robot ``scenarios/robots/two_active.toml`` (the paper robot with mb1 driven too, rho_1 in
 [-1.5, 0] m at 0.2 m/s). Tasks (``scenarios/two_bases/``): ``left_pick_place`` (the pick point
 left of mb1's start: both bases must move; one base cannot do it at any time), ``fast_lift``
 (a fast loaded descent that a moved mb1 makes shorter) and ``paper_coarse`` (the paper's path on
@@ -46,7 +46,7 @@ from planners.two_bases import plan_dict_two, plan_two_bases  # noqa: E402
 SHORT = os.environ.get("MCDPR_SHORT") == "1"
 OUT = Path(os.environ.get("MCDPR_OUT", "renders")) / "two_bases"
 CASE_DIR = ROOT / "scenarios" / "two_bases"
-ROBOT_FILE = CASE_DIR / "two_active.toml"
+ROBOT_FILE = ROOT / "scenarios" / "robots" / "two_active.toml"
 TASK_FILES = ("left_pick_place.toml", "fast_lift.toml", "paper_coarse.toml")
 SIMULATE = "P1"                               # which selected two-base plan the closed loop follows
 SIMULATE_TASKS = ("left_pick_place", "fast_lift")   # tasks whose plans are exported and simulated

@@ -353,7 +353,7 @@ def test_plan_takes_a_robot_with_two_active_bases_and_simulate_follows_it(tmp_pa
     """`mcdpr plan` routes a two-active-base robot to planners.two_bases; its plan runs closed loop."""
     from pathlib import Path
 
-    robot = Path(__file__).resolve().parents[1] / "scenarios" / "two_bases" / "two_active.toml"
+    robot = Path(__file__).resolve().parents[1] / "scenarios" / "robots" / "two_active.toml"
     task = tmp_path / "tiny.toml"
     task.write_text(TINY_TWO_BASE_TASK)
     assert main(["-q", "plan", "--robot", str(robot), "--task", str(task), "--out", str(tmp_path / "p")]) == 0

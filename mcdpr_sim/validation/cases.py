@@ -62,7 +62,7 @@ from mcdpr_sim.robot import ROBOTS_DIR, Robot, load_robot
 #: a base physically slides (a measured displacement) or tips; in tipping mode the distribution
 #: keeps every base in its friction cone and reports the sliding facet. Three robots, mu_f 0.2-0.5.
 #: six_cables (issue 17): three cables per base, the AWS of ``analytic.aws_any``, the active-set
-#: distribution.
+#: distribution. two_active: the paper robot with both bases driven (issue 17).
 GROUPS: tuple[tuple[str, ...], ...] = (
     ("planar_fastkit", "tipping"),
     ("tension_floor", "tipping"),
@@ -81,6 +81,7 @@ GROUPS: tuple[tuple[str, ...], ...] = (
     ("wide_bases_friction", "tipping"),
     ("six_cables", "tipping"),
     ("six_cables", "classic"),
+    ("two_active", "tipping"),
 )
 #: Cable models of a case (``sim.runner``'s).
 CABLES = ("ideal", "elastic")

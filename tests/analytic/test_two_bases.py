@@ -34,7 +34,7 @@ from mcdpr_sim.analytic.twist_boundary import twist_ray_exit
 from mcdpr_sim.control.base_speed import base_speeds
 from mcdpr_sim.robot import default_robot, load_robot
 
-TWO = Path(__file__).resolve().parents[2] / "scenarios" / "two_bases" / "two_active.toml"
+TWO = Path(__file__).resolve().parents[2] / "scenarios" / "robots" / "two_active.toml"
 
 
 def two_active():

@@ -29,7 +29,7 @@ from planners.two_bases import (
 )
 
 HERE = Path(__file__).resolve().parents[2] / "scenarios" / "two_bases"
-ROBOT_FILE = HERE / "two_active.toml"
+ROBOT_FILE = HERE.parent / "robots" / "two_active.toml"
 
 
 def robot():
