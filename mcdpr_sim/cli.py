@@ -528,8 +528,11 @@ def cmd_view(a) -> int:
                          "from `mcdpr simulate`)")
     if not target.is_file():
         raise UsageError(f"no such file {a.target!r}; make a plan with `mcdpr plan` or a log with `mcdpr simulate`")
-    from mcdpr_sim.view import check_display, play
+    from mcdpr_sim.view import check_display, live, play
 
+    if a.live and target.suffix.lower() != ".json":
+        raise UsageError(f"--live runs a plan's controller in the viewer; {a.target!r} is a log: drop --live "
+                         "(a log is replayed)")
     check_display()                           # headless: one line, exit 2, before any work
     robot = resolve_robot(a.robot) if a.robot is not None else None
     from mcdpr_sim.render.replay import check_replayable
@@ -543,6 +546,8 @@ def cmd_view(a) -> int:
         load_checked_plan(a.target, robot)
         LOG.info("view: plan %s, robot %s (%s)", a.target, robot.name, robot.source)
         _warm_up(a, ("analytic", "control"))
+        if a.live:
+            return live(robot, a.target, _sim_options(a, robot), speed=a.speed, title=str(a.target))
         LOG.warning("view: running %s in closed loop first (a few seconds)", a.target)
         t0 = time.perf_counter()
         res = run_plan(robot, a.target, out=None, options=_sim_options(a, robot))
@@ -762,8 +767,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("view", help="look at a plan or a log in MuJoCo's interactive viewer (needs a display)",
                        description="Open MuJoCo's viewer on a plan (run first in closed loop, as `mcdpr "
-                                   "simulate` runs it, then played in real time) or on a log (replayed). Needs "
-                                   "a display; headless it says so and exits with status 2.")
+                                   "simulate` runs it, then played in real time; with --live the controller runs "
+                                   "in the viewer) or on a log (replayed). Needs a display; headless it says so "
+                                   "and exits with status 2.")
     p.add_argument("target", help="a plan file (.json, from `mcdpr plan`) or a simulation log (.npz)")
     p.add_argument("--robot", help="robot name or .toml (default: the one the plan or log records)")
     p.add_argument("--cables", choices=["ideal", "elastic"], help="cable model of a plan's run "
@@ -773,6 +779,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "feet, a wheel drive with force and traction limits) or auto (default: friction where "
                         "the robot file gives a base 'friction')")
     p.add_argument("--speed", type=_speed, default=1.0, help="playback speed, x real time (default 1)")
+    p.add_argument("--live", action="store_true", help="a plan: run the controller inside the viewer, step by "
+                                                       "step, paced to --speed (then replay the run)")
     p.set_defaults(fn=cmd_view)
 
     p = sub.add_parser("validate", help="validation campaign: predicted margins vs simulated events, report",

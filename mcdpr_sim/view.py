@@ -1,6 +1,8 @@
 """``mcdpr view PLAN.json|LOG.npz``: look at a run in MuJoCo's interactive viewer.
 
-A plan is first run in closed loop (``sim.runner.run_plan``, the same controller and physics as
+``--live`` (plans): the controller runs in the viewer, step by step (``live``): the window shows
+the simulator's own state as it is computed, paced to ``speed`` x real time; when the run ends the
+recorded run is played on (``play``). Without it, a plan is first run in closed loop (``sim.runner.run_plan``, the same controller and physics as
 ``mcdpr simulate``, at about 20x real time: a few seconds), then played; a log is played as
 recorded. Playback follows the wall clock (``speed`` x real time) and loops until the window is
 closed; the cables take the tension colours of the videos (``render.offscreen.tension_rgba``)
@@ -104,3 +106,85 @@ def play(robot: Robot, model, log: dict, *, speed: float = 1.0, title: str = "")
             viewer.sync()
             time.sleep(1.0 / 60.0)
     return 0
+
+
+class _Closed(Exception):
+    """The viewer window was closed during a live run."""
+
+
+class LivePacer:
+    """The ``SimOptions.on_step`` of a live run: every FRAME_S of simulated time, the viewer is
+    synced with the simulator's state (cables coloured by their tensions) and the run waits for
+    the wall clock (``speed`` x real time); a closed window ends the run (``_Closed``)."""
+
+    FRAME_S = 1.0 / 60.0
+
+    def __init__(self, viewer, robot: Robot, model, speed: float = 1.0, clock=time.perf_counter, sleep=time.sleep):
+        from mcdpr_sim.mjcf import model_index
+        from mcdpr_sim.render.offscreen import tension_scale
+
+        self.viewer, self.robot, self.speed, self.clock, self.sleep = viewer, robot, float(speed), clock, sleep
+        self.idx = model_index(model, robot)
+        a = robot.arrays
+        self.scale = tension_scale(a.tau_min, a.tau_max, None)
+        self.t_frame, self.wall0, self.t0, self.frames = None, None, None, 0
+
+    def __call__(self, model, data, t: float) -> None:
+        if self.t_frame is not None and t - self.t_frame < self.FRAME_S:
+            return
+        from mcdpr_sim.mjcf import frames
+        from mcdpr_sim.render.offscreen import tension_rgba
+
+        if not self.viewer.is_running():
+            raise _Closed()
+        if self.t0 is None:
+            self.t0, self.wall0 = t, self.clock()
+        a = self.robot.arrays
+        tau = frames.tension_from_actuator_force(data.actuator_force[self.idx.tension_actuator])
+        with self.viewer.lock():
+            model.tendon_rgba[self.idx.tendon] = tension_rgba(tau, a.tau_min, a.tau_max, scale=self.scale)
+        self.viewer.sync()
+        self.frames += 1
+        self.t_frame = t
+        ahead = (t - self.t0) / self.speed - (self.clock() - self.wall0)
+        if ahead > 0:
+            self.sleep(min(ahead, MAX_FRAME_GAP_S))
+
+
+def live(robot: Robot, plan_path, options, *, speed: float = 1.0, title: str = "") -> int:
+    """Run ``plan_path`` in closed loop inside the viewer (module doc); then play the recorded run
+    until the window is closed. Returns 0. Raises ViewUnavailable when no window can be opened."""
+    import dataclasses
+
+    import mujoco
+
+    from mcdpr_sim.sim.runner import run_plan
+
+    try:
+        import mujoco.viewer
+    except Exception as exc:              # GLFW missing or unusable: a one-line reason
+        raise ViewUnavailable(f"mcdpr view: MuJoCo's viewer cannot start ({type(exc).__name__}: {exc}); "
+                              f"{OFFSCREEN_HINT}") from None
+    state = {}
+
+    def on_step(model, data, t):
+        if "pacer" not in state:                      # the run's own model and data, on its first step
+            try:
+                state["handle"] = mujoco.viewer.launch_passive(model, data, show_left_ui=False)
+            except Exception as exc:
+                raise ViewUnavailable(f"mcdpr view: no viewer window could be opened ({type(exc).__name__}: "
+                                      f"{exc}); {OFFSCREEN_HINT}") from None
+            state["pacer"] = LivePacer(state["handle"], robot, model, speed)
+        state["pacer"](model, data, t)
+
+    if title:
+        print(f"mcdpr view: {title} (live); close the window to quit", file=sys.stderr)
+    try:
+        res = run_plan(robot, plan_path, out=None, options=dataclasses.replace(options, on_step=on_step))
+    except _Closed:
+        return 0
+    finally:
+        if "handle" in state:
+            state["handle"].close()
+    from mcdpr_sim.render.replay import check_replayable
+    return play(robot, check_replayable(robot, res.log, str(plan_path)), res.log, speed=speed, title="")

@@ -109,3 +109,63 @@ def test_play_loops_over_the_log(monkeypatch):
     assert qpos[0, idx.platform_qpos[0]] <= x <= qpos[-1, idx.platform_qpos[0]]
     rgba = model.tendon_rgba[idx.tendon]
     assert not np.allclose(rgba[0], rgba[1])            # 10 N and 40 N: different colours
+
+
+@pytest.fixture(scope="module")
+def quick_plan(tmp_path_factory):
+    """A quick plan of the paper case (`mcdpr plan --quick`)."""
+    from mcdpr_sim.cli import main
+
+    out = tmp_path_factory.mktemp("planner")
+    assert main(["-q", "plan", "--quick", "--out", str(out)]) == 0
+    return out
+
+
+class _ClosableViewer(_FakeViewer):
+    def close(self):
+        self.closed = True
+
+
+def test_live_runs_the_controller_in_the_viewer_and_stops_when_closed(monkeypatch, quick_plan):
+    """--live: the viewer gets the run's own model and data, is synced every 1/60 s of simulated
+    time while the controller runs, and closing the window ends the run (return 0)."""
+    import mujoco
+    import mujoco.viewer
+
+    from mcdpr_sim.robot import default_robot
+    from mcdpr_sim.sim.runner import SimOptions
+
+    fake = _ClosableViewer(frames=40)
+    seen = {}
+
+    def launch_passive(m, d, **kw):
+        seen["model"], seen["data"] = m, d
+        return fake
+
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", launch_passive)
+    monkeypatch.setattr(view.time, "sleep", lambda s: None)          # no pacing in the test
+    plan = quick_plan / "plans" / "P1.json"
+    assert view.live(default_robot(), plan, SimOptions(), speed=1.0) == 0
+    assert fake.synced == 40 and fake.closed                        # closed on its 41st look: the run stopped
+    assert seen["data"].time > 39 * view.LivePacer.FRAME_S          # the run's own data, stepped by the runner
+
+
+def test_on_step_sees_every_step_and_changes_nothing(quick_plan):
+    from mcdpr_sim.robot import default_robot
+    from mcdpr_sim.sim.runner import SimOptions, run_plan
+
+    plan = quick_plan / "plans" / "P1.json"
+    times = []
+    a = run_plan(default_robot(), plan, options=SimOptions(fused=False), duration=0.3)
+    b = run_plan(default_robot(), plan, options=SimOptions(on_step=lambda m, d, t: times.append(t)), duration=0.3)
+    assert len(times) == len(b.log["time"]) and np.allclose(times, b.log["time"])
+    for k in a.log:
+        np.testing.assert_array_equal(a.log[k], b.log[k])
+    assert "on_step" not in b.header["options"]
+
+
+def test_live_needs_a_plan(tmp_path):
+    log = tmp_path / "run.npz"
+    log.write_bytes(b"x")
+    p = _mcdpr(["view", str(log), "--live"], DISPLAY=":0")
+    assert p.returncode == 2 and "--live" in p.stderr and "log" in p.stderr

@@ -231,6 +231,9 @@ class SimOptions:
         distribution + actuator commands in one compiled call); False runs the per-step Python
         path (``_simulate_stepwise``), the reference the fused loop is tested against
         (bit-identical logs, ``tests/sim/test_fused_loop.py``). Not written to the header.
+    on_step : None, or ``f(model, data, t)`` called after every step (t the step's time, s): a live
+        viewer (``mcdpr view --live``). It runs the per-step path; it must not change the state.
+        Not written to the header.
     """
 
     controller: ControllerConfig = ControllerConfig()
@@ -243,6 +246,7 @@ class SimOptions:
     physics: mjcf.PhysicsOptions = mjcf.DEFAULT_OPTIONS
     cable_model: str | None = None
     fused: bool = True
+    on_step: Callable | None = None
 
 
 def cable_model_of(robot: Robot, opts: SimOptions) -> str:
@@ -1214,7 +1218,7 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
     """The loop (module doc): fused (``_simulate_fused``) unless ``opts.fused`` is False or the
     distributor is not the compiled closed form (robots with other than 4 cables, a tau_ref of
     another shape): then the per-step path (``_simulate_stepwise``). Same logs either way."""
-    if opts.fused and _fusable(controller):
+    if opts.fused and opts.on_step is None and _fusable(controller):
         return _simulate_fused(robot, model, data, idx, controller, source, n_steps, opts, t0, winches)
     return _simulate_stepwise(robot, model, data, idx, controller, source, n_steps, opts, t0, winches)
 
@@ -1222,6 +1226,7 @@ def _simulate(robot: Robot, model, data, idx, controller: Controller, source, n_
 def _simulate_stepwise(robot: Robot, model, data, idx, controller: Controller, source, n_steps: int,
                        opts: SimOptions, t0: float = 0.0, winches: _Winches | None = None):
     """The per-step Python loop (``SimOptions(fused=False)``): the fused loop's reference."""
+    on_step = opts.on_step
     dt = float(model.opt.timestep)
     q, p, F = robot.n_cables, robot.n_bases, len(idx.foot_geom)
     rows = row_names(robot, controller.mode)
@@ -1345,6 +1350,8 @@ def _simulate_stepwise(robot: Robot, model, data, idx, controller: Controller, s
         else:
             wd.step(data, torque)
             Ltcmd[n], Lwsr[n], Lwt[n], Lsl[n] = sol.tau, speed_ref, data.actuator_force[motor], wd.speed_limited
+        if on_step is not None:
+            on_step(model, data, t)
         # Record: the state at t (above) and what the step applied at t.
         Lpoint[n] = k
         Lmass[n] = m_cur
@@ -1434,8 +1441,9 @@ def _foot_k(idx) -> list[int]:
 
 
 def _options_dict(opts: SimOptions) -> dict:
-    d = asdict(opts)
+    d = asdict(replace(opts, on_step=None))
     d.pop("fused", None)         # how the loop runs, not what it computes (the logs are the same)
+    d.pop("on_step", None)
     d["controller"]["mode"] = Mode(opts.controller.mode).value
     d["controller"]["kp"] = opts.controller.gains.kp.tolist()
     d["controller"]["kd"] = opts.controller.gains.kd.tolist()
