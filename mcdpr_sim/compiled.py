@@ -2,7 +2,7 @@
 
 numba compiles each kernel on its first call and keeps the machine code (``cache=True``) in
 ``__pycache__`` beside the module, or under ``$NUMBA_CACHE_DIR``. On a fresh clone that is
-about 30 s of silent work inside the first plan or simulation; ``warm_up`` does it up
+about a minute of silent work inside the first plan or simulation; ``warm_up`` does it up
 front, one progress step per layer, after one line saying what is happening, and does
 nothing (not even the line) when every kernel is already cached.
 """
@@ -113,7 +113,7 @@ def warm_up(layers=("analytic", "control", "planner"), progress: bool = True) ->
     todo = [layer for layer in uncached_layers() if layer in layers]
     if not todo:
         return []
-    logging.getLogger("mcdpr.compiled").warning("first run here: compiling the numba kernels (%s; about 30 s, "
+    logging.getLogger("mcdpr.compiled").warning("first run here: compiling the numba kernels (%s; about a minute, "
                                                 "once: they are cached for later runs)", ", ".join(todo))
     from tqdm import tqdm
 
