@@ -80,7 +80,6 @@ Files: ``run_study(path, out_dir)`` writes ``cases/<key>.json`` (the campaign ca
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -116,10 +115,7 @@ from .cases import (
     sample_direction,
     weight_wrench,
 )
-from .commands import (
-    QUICK_DRAWS,
-    add_study_parser,  # noqa: F401  (re-exported: the subcommand)
-)
+from .commands import QUICK_DRAWS, add_study_parser, run_alone
 from .commands import STUDY_OUT as DEFAULT_OUT
 
 KIND = "mismatch"
@@ -771,15 +767,8 @@ def cmd_study(args) -> int:
 
 
 def main(argv=None) -> int:
-    """``python -m mcdpr_sim.validation.study STUDY.toml``: the subcommand alone (one-line errors, exit 2)."""
-    ap = argparse.ArgumentParser(prog="mcdpr")
-    add_study_parser(ap.add_subparsers(dest="command", required=True))
-    args = ap.parse_args(["study", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.fn(args)
-    except InputError as exc:
-        print(f"mcdpr: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    """``python -m mcdpr_sim.validation.study STUDY.toml``: the subcommand alone (``commands.run_alone``)."""
+    return run_alone(add_study_parser, "study", argv)
 
 
 if __name__ == "__main__":

@@ -38,7 +38,6 @@ exact rho step) is about 5x the quick one per design.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import io
@@ -68,7 +67,7 @@ from mcdpr_sim.robot.tomlfile import (
 from . import kinds
 from .cases import case_dict, robot_named
 from .commands import SWEEP_OUT as DEFAULT_OUT
-from .commands import add_sweep_parser  # noqa: F401  (re-exported: the subcommand)
+from .commands import add_sweep_parser, run_alone
 from .study import robot_to_dict
 
 KIND = "design"
@@ -474,15 +473,8 @@ def cmd_sweep(args) -> int:
 
 
 def main(argv=None) -> int:
-    """``python -m mcdpr_sim.validation.sweep SWEEP.toml``: the subcommand alone (one-line errors, exit 2)."""
-    ap = argparse.ArgumentParser(prog="mcdpr")
-    add_sweep_parser(ap.add_subparsers(dest="command", required=True))
-    args = ap.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.fn(args)
-    except InputError as exc:
-        print(f"mcdpr: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    """``python -m mcdpr_sim.validation.sweep SWEEP.toml``: the subcommand alone (``commands.run_alone``)."""
+    return run_alone(add_sweep_parser, "sweep", argv)
 
 
 if __name__ == "__main__":
