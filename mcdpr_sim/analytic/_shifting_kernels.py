@@ -9,6 +9,7 @@ import numba
 import numpy as np
 
 from mcdpr_sim.analytic import _polytope_kernels
+from mcdpr_sim.analytic._tension_set_kernels import indices_of
 
 #: Relative tolerances (of the configuration's wrench scale S or of a block's tension scale):
 #: tight rows and duplicate vertices (1e-9), parallel edge images and flat faces (1e-9). Round-off
@@ -128,26 +129,9 @@ def facets_one(W, C, d, cable_base, row_block, combos, n_combos, p):  # pragma: 
     empty_h = np.empty(0)
     empty_r = np.zeros((0, m), np.bool_)
     for j in range(p):
-        nc = 0
-        for i in range(q):
-            if cable_base[i] == j:
-                nc += 1
-        cab = np.empty(nc, np.int64)
-        nc = 0
-        for i in range(q):
-            if cable_base[i] == j:
-                cab[nc] = i
-                nc += 1
-        nr = 0
-        for r in range(m):
-            if row_block[r] == j:
-                nr += 1
-        rows = np.empty(nr, np.int64)
-        nr = 0
-        for r in range(m):
-            if row_block[r] == j:
-                rows[nr] = r
-                nr += 1
+        cab = indices_of(cable_base, j)
+        nc = cab.shape[0]
+        rows = indices_of(row_block, j)
         V, T = _block(C, d, cab, rows, combos[j, :, :nc], n_combos[j], REL_TOL)
         if V.shape[0] == 0:
             return empty_n, empty_h, empty_r, 1

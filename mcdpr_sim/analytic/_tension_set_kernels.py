@@ -244,6 +244,22 @@ def _inputs_ok(rho, pose, rws, position_limit, vector_limit):  # pragma: no cove
 
 
 @numba.njit(cache=True)
+def indices_of(values, j):  # pragma: no cover - compiled
+    """The indices i (ascending, int64) where values[i] == j: a base's cables or rows."""
+    n = 0
+    for i in range(values.shape[0]):
+        if values[i] == j:
+            n += 1
+    out = np.empty(n, np.int64)
+    n = 0
+    for i in range(values.shape[0]):
+        if values[i] == j:
+            out[n] = i
+            n += 1
+    return out
+
+
+@numba.njit(cache=True)
 def _tension_vertices_one(G, h, tau_min, tau_max, cable_base, base_c, tipping, combos, n_combos):  # pragma: no cover
     """``aws._tension_vertices`` for a batch of one: vertices (1, V, q) and mask (1, V), the
     product of the per-base polygons in the same order (true candidates first, as ``_compact``).
@@ -254,16 +270,8 @@ def _tension_vertices_one(G, h, tau_min, tau_max, cable_base, base_c, tipping, c
     verts = np.zeros((1, 1, q))
     mask = np.ones((1, 1), np.bool_)
     for j in range(p):
-        nc = 0
-        for i in range(q):
-            if cable_base[i] == j:
-                nc += 1
-        cab = np.empty(nc, np.int64)
-        nc = 0
-        for i in range(q):
-            if cable_base[i] == j:
-                cab[nc] = i
-                nc += 1
+        cab = indices_of(cable_base, j)
+        nc = cab.shape[0]
         nt = 0
         if tipping:
             nt = 4 if base_c[j, BC_MU] > 0.0 else 2
