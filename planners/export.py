@@ -155,6 +155,46 @@ def margins_at_accel(robot: Robot, task: Task, rho: np.ndarray, pose: np.ndarray
     return np.minimum(mu[:K], mu[K:])
 
 
+def plan_common(robot: Robot, task: Task, samples: PathSamples, tr, times, f2: float, rho, rho_dot, beta, mu, nu,
+                rho_step, *, created_by: str, label: str, active: dict, units: dict | None = None) -> dict[str, Any]:
+    """The plan dict's parts every planner writes (module docstring): schema, robot (with the
+    ``active`` entries), task, times, objectives, grid, units (plus ``units``) and the per-point
+    arrays; the caller adds its checks. tr: the time law at the plan's times (``trajectory``)."""
+    K = samples.n_points
+    return {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "created_by": created_by,
+        "label": label,
+        "robot": {"name": robot.name, "path": robot.source, "file_sha256": _file_sha(robot.source),
+                  "fingerprint": robot_fingerprint(robot), **active},
+        "task": task.to_dict(),
+        "times": {"segments": [round(float(t), TIME_DECIMALS) for t in times], "dwell": task.dwell,
+                  "total": round(float(tr.time[-1]), TIME_DECIMALS)},
+        "objectives": {"f1": round(float(sum(times)), TIME_DECIMALS), "f2": float(f2)},
+        "grid": {"rho_step": rho_step},
+        "units": {"time": "s", "pose": "m, m, rad", "velocity": "m/s, m/s, rad/s",
+                  "acceleration": "m/s^2, m/s^2, rad/s^2", "wrench": "N, N, N m", "rho": "m", **(units or {}),
+                  "mu": "N (mixed N, N m: Eq. 23)", "nu": "m/s (mixed m/s, rad/s: Eq. 33)"},
+        "points": {
+            "k": list(range(K)),
+            "segment": samples.segment.tolist(),
+            "time": tr.time.tolist(),
+            "dt": tr.dt.tolist(),
+            "pose": tr.pose.tolist(),
+            "velocity": tr.velocity.tolist(),
+            "acceleration": tr.acceleration.tolist(),
+            "wrench": tr.wrench.tolist(),
+            "mass": samples.mass.tolist(),
+            "rho": np.asarray(rho).tolist(),
+            "rho_dot": np.asarray(rho_dot).tolist(),
+            "beta": np.asarray(beta).tolist(),
+            "mu": np.asarray(mu).tolist(),
+            "nu": np.asarray(nu).tolist(),
+        },
+    }
+
+
 def plan_dict(robot: Robot, task: Task, samples: PathSamples, scheme: Scheme, rho_step: float,
               label: str = "") -> dict[str, Any]:
     """The plan as plain data (see module docstring). Raises ValueError for an infeasible scheme."""
@@ -172,39 +212,10 @@ def plan_dict(robot: Robot, task: Task, samples: PathSamples, scheme: Scheme, rh
     speed_ok = bool(np.all(np.abs(drho[:, j]) <= b.rho_dot_max * tr.dt + SPEED_TOL))
     bounds_ok = bool(np.all((scheme.beta >= b.rho_min - 1e-12) & (scheme.beta <= b.rho_max + 1e-12)))
     start_ok = bool(abs(scheme.beta[0] - b.rho_min) <= 1e-12)
-    plan = {
-        "schema": SCHEMA,
-        "schema_version": SCHEMA_VERSION,
-        "created_by": "planners.export",
-        "label": label,
-        "robot": {"name": robot.name, "path": robot.source, "file_sha256": _file_sha(robot.source),
-                  "fingerprint": robot_fingerprint(robot), "active_base": {"index": j, "name": b.name}},
-        "task": task.to_dict(),
-        "times": {"segments": [round(float(t), TIME_DECIMALS) for t in scheme.times], "dwell": task.dwell,
-                  "total": round(float(tr.time[-1]), TIME_DECIMALS)},
-        "objectives": {"f1": round(float(sum(scheme.times)), TIME_DECIMALS), "f2": float(scheme.f2)},
-        "grid": {"rho_step": rho_step},
-        "units": {"time": "s", "pose": "m, m, rad", "velocity": "m/s, m/s, rad/s",
-                  "acceleration": "m/s^2, m/s^2, rad/s^2", "wrench": "N, N, N m", "rho": "m",
-                  "mu": "N (mixed N, N m: Eq. 23)", "nu": "m/s (mixed m/s, rad/s: Eq. 33)"},
-        "points": {
-            "k": list(range(K)),
-            "segment": samples.segment.tolist(),
-            "time": tr.time.tolist(),
-            "dt": tr.dt.tolist(),
-            "pose": tr.pose.tolist(),
-            "velocity": tr.velocity.tolist(),
-            "acceleration": tr.acceleration.tolist(),
-            "wrench": tr.wrench.tolist(),
-            "mass": samples.mass.tolist(),
-            "rho": rho.tolist(),
-            "rho_dot": rho_dot.tolist(),
-            "beta": scheme.beta.tolist(),
-            "mu": scheme.mu.tolist(),
-            "nu": scheme.nu.tolist(),
-        },
-        "checks": {"speed_ok": speed_ok, "bounds_ok": bounds_ok, "start_ok": start_ok},
-    }
+    plan = plan_common(robot, task, samples, tr, scheme.times, scheme.f2, rho, rho_dot, scheme.beta, scheme.mu,
+                       scheme.nu, rho_step, created_by="planners.export", label=label,
+                       active={"active_base": {"index": j, "name": b.name}})
+    plan["checks"] = {"speed_ok": speed_ok, "bounds_ok": bounds_ok, "start_ok": start_ok}
     if scheme.beta_dot is not None:
         rest_in = np.zeros(K, bool)
         rest_in[samples.first[1:]] = True

@@ -58,14 +58,7 @@ from mcdpr_sim.robot.errors import InputError
 
 from . import _two_bases_kernels as _k2
 from .dp import CELL_RTOL, stage_weights, window_cells
-from .export import (
-    SCHEMA,
-    SCHEMA_VERSION,
-    SPEED_TOL,
-    TIME_DECIMALS,
-    _file_sha,
-    robot_fingerprint,
-)
+from .export import SPEED_TOL, plan_common
 from .maps import MarginLines, _lines
 from .pareto import Front, Solution, front, select
 from .task import Task, check_time_grid, require_plannable
@@ -420,7 +413,6 @@ def plan_dict_two(robot: Robot, task: Task, maps: TwoBaseMaps, scheme: TwoBaseSc
         raise ValueError(f"no plan to export for times {scheme.times} s: {scheme.reason}")
     samples = maps.samples
     tr = trajectory(samples, scheme.times, task.dwell)
-    K = samples.n_points
     rho = maps.rho_of(scheme.index)
     drho = np.diff(rho, axis=0, prepend=rho[:1])
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -434,38 +426,11 @@ def plan_dict_two(robot: Robot, task: Task, maps: TwoBaseMaps, scheme: TwoBaseSc
     mu = np.asarray(capacity_margin(robot, rho, tr.pose, _box_vertices(tr.wrench, task.rws_box)).mu, float)
     nu = np.asarray(twist_margin(robot, rho, tr.pose, _box_vertices(tr.twist, task.rts_box)), float)
     agree = bool(np.allclose(mu, scheme.mu, rtol=1e-9, atol=1e-9) and np.allclose(nu, scheme.nu, rtol=1e-9, atol=1e-9))
-    return {
-        "schema": SCHEMA,
-        "schema_version": SCHEMA_VERSION,
-        "created_by": "planners.two_bases",
-        "label": label,
-        "robot": {"name": robot.name, "path": robot.source, "file_sha256": _file_sha(robot.source),
-                  "fingerprint": robot_fingerprint(robot), "active_base": {"index": act[0], "name": bs[0].name},
-                  "active_bases": [{"index": j, "name": b.name} for j, b in zip(act, bs)]},
-        "task": task.to_dict(),
-        "times": {"segments": [round(float(t), TIME_DECIMALS) for t in scheme.times], "dwell": task.dwell,
-                  "total": round(float(tr.time[-1]), TIME_DECIMALS)},
-        "objectives": {"f1": round(float(sum(scheme.times)), TIME_DECIMALS), "f2": float(scheme.f2)},
-        "grid": {"rho_step": [float(h) for h in maps.steps]},
-        "units": {"time": "s", "pose": "m, m, rad", "velocity": "m/s, m/s, rad/s",
-                  "acceleration": "m/s^2, m/s^2, rad/s^2", "wrench": "N, N, N m", "rho": "m", "beta": "m",
-                  "mu": "N (mixed N, N m: Eq. 23)", "nu": "m/s (mixed m/s, rad/s: Eq. 33)"},
-        "points": {
-            "k": list(range(K)),
-            "segment": samples.segment.tolist(),
-            "time": tr.time.tolist(),
-            "dt": tr.dt.tolist(),
-            "pose": tr.pose.tolist(),
-            "velocity": tr.velocity.tolist(),
-            "acceleration": tr.acceleration.tolist(),
-            "wrench": tr.wrench.tolist(),
-            "mass": samples.mass.tolist(),
-            "rho": rho.tolist(),
-            "rho_dot": rho_dot.tolist(),
-            "beta": scheme.beta.tolist(),
-            "mu": mu.tolist(),
-            "nu": nu.tolist(),
-        },
-        "checks": {"speed_ok": speed_ok, "bounds_ok": bounds_ok, "start_ok": bool(start_ok),
-                   "margins_agree": agree},
-    }
+    plan = plan_common(robot, task, samples, tr, scheme.times, scheme.f2, rho, rho_dot, scheme.beta, mu, nu,
+                       [float(h) for h in maps.steps], created_by="planners.two_bases", label=label,
+                       active={"active_base": {"index": act[0], "name": bs[0].name},
+                               "active_bases": [{"index": j, "name": b.name} for j, b in zip(act, bs)]},
+                       units={"beta": "m"})
+    plan["checks"] = {"speed_ok": speed_ok, "bounds_ok": bounds_ok, "start_ok": bool(start_ok),
+                      "margins_agree": agree}
+    return plan
