@@ -858,7 +858,29 @@ def solve_active_set(problem: TensionProblem, w: np.ndarray) -> TensionSolution 
 _STATUS = (Status.FEASIBLE, Status.INFEASIBLE)      # the compiled kernel's status codes
 
 
-class FastDistributor:
+class _CompiledDistributor:
+    """What the compiled scalar distributors share: the robot, mode and margin, the row names, the
+    default reference (mid-range tensions) and the kernels' leading robot constants ``_head``."""
+
+    def __init__(self, robot: Robot, mode: Mode, tipping_margin: float):
+        from mcdpr_sim.analytic.geometry import MIN_CABLE_LENGTH
+
+        self.robot, self.mode = robot, Mode(mode)
+        self.tipping_margin = _check_margin(tipping_margin) if self.mode is Mode.TIPPING else 0.0
+        a = robot.arrays
+        self._p = robot.n_bases
+        self.names = row_names(robot, self.mode)
+        self._m = len(self.names)
+        self._ref = np.ascontiguousarray(0.5 * (a.tau_min + a.tau_max), dtype=float)
+        self._zero_accel = np.zeros(self._p)
+        c = np.ascontiguousarray
+        self._head = (c(a.exit_local, dtype=float), c(a.attach_local, dtype=float), c(a.cable_base, dtype=np.int64),
+                      base_constants(robot), c(a.tau_min, dtype=float), c(a.tau_max, dtype=float),
+                      self.mode is Mode.TIPPING, float(self.tipping_margin), float(MIN_CABLE_LENGTH),
+                      float(_SINGULAR_TOL))
+
+
+class FastDistributor(_CompiledDistributor):
     """Compiled scalar path of ``distribute`` for one 4-cable robot and mode (control loops).
 
     ``__call__(rho (p,), pose (3,), w (3,), tau_ref (4,) or None)`` returns the same
@@ -872,27 +894,14 @@ class FastDistributor:
     """
 
     def __init__(self, robot: Robot, mode: Mode = Mode.TIPPING, tipping_margin: float = TIPPING_MARGIN):
-        from mcdpr_sim.analytic.geometry import MIN_CABLE_LENGTH
         from mcdpr_sim.control import _distribution_kernels
 
         if robot.n_cables != 4:
             raise ValueError(f"the closed form needs 4 cables, the robot has {robot.n_cables}")
-        self.robot = robot
-        self.mode = Mode(mode)
-        self.tipping_margin = _check_margin(tipping_margin) if self.mode is Mode.TIPPING else 0.0
-        a = robot.arrays
+        super().__init__(robot, mode, tipping_margin)
         self._kernel = _distribution_kernels.closed_form_config
-        self._p = robot.n_bases
-        self.names = row_names(robot, self.mode)
-        self._m = len(self.names)
-        self._ref = np.ascontiguousarray(0.5 * (a.tau_min + a.tau_max), dtype=float)
-        c = np.ascontiguousarray
-        self._zero_accel = np.zeros(self._p)
-        self._consts = (c(a.exit_local, dtype=float), c(a.attach_local, dtype=float),
-                        c(a.cable_base, dtype=np.int64), base_constants(robot),
-                        c(a.tau_min, dtype=float), c(a.tau_max, dtype=float), self.mode is Mode.TIPPING,
-                        float(self.tipping_margin), float(MIN_CABLE_LENGTH), float(_SINGULAR_TOL), float(PARALLEL_TOL), float(ACTIVE_TOL),
-                        float(FEAS_TOL), _vertex_combos(self._m, 4), _vertex_combos(8, 4))
+        self._consts = self._head + (float(PARALLEL_TOL), float(ACTIVE_TOL), float(FEAS_TOL),
+                                     _vertex_combos(self._m, 4), _vertex_combos(8, 4))
         self._active = {0: ()}
 
     def _names_of(self, mask: int) -> tuple[str, ...]:
@@ -931,7 +940,7 @@ class FastDistributor:
         return tension_problem(self.robot, rho, pose, self.mode, tau_ref, self.tipping_margin, base_accel)
 
 
-class GeneralDistributor:
+class GeneralDistributor(_CompiledDistributor):
     """Compiled scalar path of ``distribute`` for any cable count (control loops of robots with
     more than 4 cables): geometry, W, the unit base rows and the active-set QP in one numba call
     (``_active_set_kernels.distribute_config``), the same TensionSolution as ``solve_active_set``
@@ -939,23 +948,12 @@ class GeneralDistributor:
     cable and odd inputs take that numpy path (its fallback)."""
 
     def __init__(self, robot: Robot, mode: Mode = Mode.TIPPING, tipping_margin: float = TIPPING_MARGIN):
-        from mcdpr_sim.analytic.geometry import MIN_CABLE_LENGTH
         from mcdpr_sim.control import _active_set_kernels
 
-        self.robot, self.mode = robot, Mode(mode)
-        self.tipping_margin = _check_margin(tipping_margin) if self.mode is Mode.TIPPING else 0.0
-        a = robot.arrays
+        super().__init__(robot, mode, tipping_margin)
+        self._q = robot.n_cables
         self._kernel = _active_set_kernels.distribute_config
-        self._p, self._q = robot.n_bases, robot.n_cables
-        self.names = row_names(robot, self.mode)
-        self._m = len(self.names)
-        self._ref = np.ascontiguousarray(0.5 * (a.tau_min + a.tau_max), dtype=float)
-        self._zero_accel = np.zeros(self._p)
-        c = np.ascontiguousarray
-        self._consts = (c(a.exit_local, dtype=float), c(a.attach_local, dtype=float), c(a.cable_base, dtype=np.int64),
-                        base_constants(robot), c(a.tau_min, dtype=float), c(a.tau_max, dtype=float),
-                        self.mode is Mode.TIPPING, float(self.tipping_margin), float(MIN_CABLE_LENGTH),
-                        float(_SINGULAR_TOL), float(FEAS_TOL), float(QP_MARGIN_RTOL), float(QP_MARGIN_SLACK))
+        self._consts = self._head + (float(FEAS_TOL), float(QP_MARGIN_RTOL), float(QP_MARGIN_SLACK))
 
     def __call__(self, rho, pose, w, tau_ref=None, base_accel=None) -> TensionSolution:
         try:
