@@ -64,9 +64,7 @@ def _warm_control() -> None:
     import numpy as np
 
     from mcdpr_sim.control.tension import FastDistributor
-    from mcdpr_sim.robot import default_robot
-
-    from mcdpr_sim.robot import resolve_robot
+    from mcdpr_sim.robot import default_robot, resolve_robot
     from mcdpr_sim.sim.runner import SimOptions, run_scenario
 
     robot = default_robot()
