@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mcdpr_sim.robot import Robot
-from mcdpr_sim.robot.description import PLANNER_CABLES, require_supported
+from mcdpr_sim.robot.description import MAX_CABLES, PLANNER_CABLES, require_supported
 from mcdpr_sim.robot.errors import InputError
 
 from .dp import Scheme, solve
@@ -94,13 +94,14 @@ def check_plannable(robot: Robot, task: Task, *, rho_step: float | None = None) 
     """Raise an InputError (naming the field and the fix) unless ``plan_task`` can solve this robot
     and task within the size limits; cheap (no map is computed). Returns the work estimate.
 
-    Checks: the robot is supported (4 cables, ``require_supported``) and has an active base whose
+    Checks: the robot is supported (4 to 8 cables, ``require_supported``) and has an active base whose
     ``accel_max`` is > 0 (``maps.check_accel_max``; finite: the points must be uniform in time); the task
     has two segments (``require_plannable``) and a usable time grid (``check_time_grid``, again:
     ``--quick`` replaces t_step); the maps and time sets fit the limits (``maps.check_work``); the
     path stays in the workspace (``check_workspace``).
     """
-    require_supported(robot, "the planner", (PLANNER_CABLES, PLANNER_CABLES))
+    # Any cable count the analysis takes: the maps of q != 4 use the exact facets of ``analytic.aws_any``.
+    require_supported(robot, "the planner", (PLANNER_CABLES, MAX_CABLES))
     if robot.active_base is None:
         src = f"{robot.source}: " if robot.source else ""
         raise PlanningError(f"{src}robot {robot.name!r} has no active base: nothing to plan (all bases passive); "

@@ -268,3 +268,54 @@ def margin_one(W, C, d, rws, cable_base, row_block, combos, n_combos, p):  # pra
             if dist < mu:
                 mu = dist
     return mu, 0
+
+
+#: Two listed facets are one (the same plane reached from several edge pairs) when their unit
+#: normals agree to DUP_TOL and their offsets to DUP_TOL of the wrench scale S: round-off of the
+#: cross products is ~1e-15, so this merges only copies, and keeping the smaller offset moves mu
+#: by at most DUP_TOL * (S + |w|).
+DUP_TOL = 1e-12
+
+
+@numba.njit(cache=True)
+def facets_batch(W, C, d, skip, cable_base, row_block, combos, n_combos, p):  # pragma: no cover - compiled
+    """``facets_one`` over a batch, duplicates merged, padded to the batch's most facets L:
+    normals (n, L, 3) (0 in padding), offsets (n, L) (+inf in padding), status (n,) int8 (0 OK,
+    1 EMPTY, 4 FLAT; configurations flagged in skip (n,) are left to the caller: no facet, status 0).
+    W (n, 3, q), C (n, m, q), d (n, m); the other arguments as ``facets_one``."""
+    n, q = W.shape[0], W.shape[2]
+    Ns = []
+    Hs = []
+    status = np.zeros(n, np.int8)
+    L = 1
+    for i in range(n):
+        if skip[i]:
+            Ns.append(np.empty((0, 3)))
+            Hs.append(np.empty(0))
+            continue
+        N, H, R, st = facets_one(W[i], C[i], d[i], cable_base, row_block, combos, n_combos, p)
+        status[i] = st
+        S = 0.0                                      # wrench scale, as facets_one
+        for c in range(q):
+            nc = math.sqrt(W[i, 0, c] ** 2 + W[i, 1, c] ** 2 + W[i, 2, c] ** 2)
+            S = max(S, nc * max(abs(d[i, c]), abs(d[i, q + c])))
+        keep = np.ones(H.shape[0], np.bool_)
+        for f in range(H.shape[0]):
+            for g in range(f):
+                if not keep[g]:
+                    continue
+                if (abs(N[f, 0] - N[g, 0]) <= DUP_TOL and abs(N[f, 1] - N[g, 1]) <= DUP_TOL
+                        and abs(N[f, 2] - N[g, 2]) <= DUP_TOL and abs(H[f] - H[g]) <= DUP_TOL * max(S, 1e-300)):
+                    H[g] = min(H[g], H[f])
+                    keep[f] = False
+                    break
+        Ns.append(N[keep])
+        Hs.append(H[keep])
+        L = max(L, int(keep.sum()))
+    normals = np.zeros((n, L, 3))
+    offsets = np.full((n, L), np.inf)
+    for i in range(n):
+        F = Hs[i].shape[0]
+        normals[i, :F] = Ns[i]
+        offsets[i, :F] = Hs[i]
+    return normals, offsets, status

@@ -19,6 +19,9 @@ polytope P_j per base (``aws._tension_vertices`` uses the same fact). Then, exac
 The cost grows with the blocks' edges (tens for 3 cables per base with four base rows), not
 with C(m, q) vertex candidates and a hull as in the generic projection, which stays the
 independent reference (``projection``, tests/analytic/test_aws_any.py, benchmarks/bench_aws_any.py).
+``aws_facets`` lists the facets of a whole batch in one compiled call (``facets_batch``: ~60 us a
+configuration of six_cables on this machine's core), for the planner's efficiency maps of any q
+(``worst_case_halfspaces``, used by ``planners.maps._aws_halfspaces`` for q != 4).
 Statuses and values as ``aws``: DEGENERATE_CABLE, SINGULAR (rank W < 3 by SVD, relative
 ``aws.SINGULAR_TOL``), EMPTY (a base polytope without vertex), FLAT (edge images spanning
 less than 3-D): mu = -inf, never NaN.
@@ -26,14 +29,15 @@ less than 3-D): mu = -inf, never NaN.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 from itertools import combinations
 
 import numpy as np
 
 from mcdpr_sim.analytic import _shifting_kernels, geometry, inputs, statics
-from mcdpr_sim.analytic.aws import SINGULAR_TOL, Margin, Status, tension_set
-from mcdpr_sim.analytic.polytope import vertex_sets
+from mcdpr_sim.analytic.aws import AWS, SINGULAR_TOL, Margin, Status, tension_set
+from mcdpr_sim.analytic.polytope import HalfSpaces, vertex_sets
 from mcdpr_sim.robot import Robot
 
 
@@ -124,4 +128,41 @@ def capacity_margin_any(robot: Robot, rho, pose, rws_vertices, *, tipping: bool 
     return Margin(mu=mu.reshape(batch), status=status.reshape(batch))
 
 
-__all__ = ["capacity_margin_any", "facets_any", "row_blocks", "row_names"]
+def aws_facets(robot: Robot, rho, pose, *, tipping: bool = True, base_accel=None) -> AWS:
+    """The AWS facets at a batch of configurations rho (..., p) m, pose (..., 3), base_accel
+    (..., p) m/s^2 (None: quasi-static), any q >= 4: ``facets_any`` compiled over the batch
+    (``_shifting_kernels.facets_batch``), copies of a facet merged. Returns an ``aws.AWS`` whose
+    half-spaces are exactly the facets (normals (..., L, 3) unit, offsets (..., L), +inf padding to
+    the batch's most facets L), so their margin is exact inside and outside; statuses as ``aws``
+    (no facet unless OK)."""
+    batch, W, C, d, degenerate, singular, args = _prepared(robot, rho, pose, tipping, base_accel)
+    N, H, st = _shifting_kernels.facets_batch(W, C, d, degenerate | singular, *args)
+    st[singular] = Status.SINGULAR
+    st[degenerate] = Status.DEGENERATE_CABLE
+    L = H.shape[-1]
+    hs = HalfSpaces(N.reshape(batch + (L, 3)), H.reshape(batch + (L,)), np.zeros(batch, bool))
+    return AWS(hs, st.reshape(batch))
+
+
+def worst_case_halfspaces(robot: Robot, rho: np.ndarray, pose: np.ndarray, active: int, accel_max: float):
+    """Exact AWS facets for the planner's maps at configurations rho (C, p) m, pose (C, 3), any q:
+    normals (C, L, 3), offsets (C, L) (+inf padding), status (C,) int8. Quasi-static (a_b = 0) for
+    accel_max = inf; else the facets of AWS(+A) and AWS(-A) together (A = accel_max m/s^2 on the
+    base ``active``): the wrenches feasible for every a_b in [-A, A] are AWS(+A) cap AWS(-A) (the
+    constraints are linear in (tau, a_b), so tensions for +A and -A combine convexly into tensions
+    for any a_b between), and for a point inside both the distance to the boundary of the
+    intersection is the smaller of the two margins: min over both facet lists is exact there, and
+    its sign exact outside. (With q = 4 the fast method's normals do not move with a_b; here the
+    tension polytope's vertices move, so the facets are not shared.)"""
+    if math.isinf(accel_max):
+        A = aws_facets(robot, rho, pose)
+        return A.halfspaces.normals, A.halfspaces.offsets, A.status
+    acc = np.zeros_like(np.asarray(rho, float))
+    acc[:, active] = accel_max
+    hi, lo = aws_facets(robot, rho, pose, base_accel=acc), aws_facets(robot, rho, pose, base_accel=-acc)
+    status = np.where(hi.status == Status.OK, lo.status, hi.status).astype(np.int8)
+    return (np.concatenate([hi.halfspaces.normals, lo.halfspaces.normals], -2),
+            np.concatenate([hi.halfspaces.offsets, lo.halfspaces.offsets], -1), status)
+
+
+__all__ = ["aws_facets", "capacity_margin_any", "facets_any", "row_blocks", "row_names", "worst_case_halfspaces"]

@@ -21,7 +21,7 @@ from mcdpr_sim.mjcf.names import PLATFORM_JOINTS
 from mcdpr_sim.robot import MODELS_DIR, ROBOTS_DIR, Robot, load_robot  # noqa: F401 (MODELS_DIR: API)
 
 #: Robots whose models are committed under models/ (scenarios/robots/<name>.toml).
-MODEL_ROBOTS = ("planar_fastkit", "light_bases", "tension_floor", "asymmetric")
+MODEL_ROBOTS = ("planar_fastkit", "light_bases", "tension_floor", "asymmetric", "six_cables", "two_active")
 
 
 

@@ -53,7 +53,7 @@ MAX_GRAVITY = 100.0        # gravity (m/s^2): ten times the Earth's
 MAX_WINCH_VALUE = 1e9      # any winch number (SI): a 100 mm steel rope's EA is ~1e9 N; the rest is far smaller
 #: Cables that every command needs today: the fast AWS (``analytic.aws``), the closed-form tension
 #: distribution and the planner's base scheme rely on exactly one degree of redundancy.
-PLANNER_CABLES = 4         # the planners: one degree of redundancy per active base
+PLANNER_CABLES = 4         # the two-base planner: one degree of redundancy per active base
 MIN_CABLES, MAX_CABLES, MAX_CABLES_PER_BASE = 4, 8, 4   # the analysis, simulator, validation (require_supported)
 
 
@@ -555,7 +555,8 @@ def require_supported(robot: Robot, what: str = "mcdpr", cables: tuple[int, int]
     count, ``cables`` = (least, most); else RobotFileError with the reason. The analysis, the
     simulator and the validation take MIN_CABLES (4: at least one degree of redundancy) to
     MAX_CABLES (8) cables with at most MAX_CABLES_PER_BASE (4) on a base (the per-base polytopes of
-    ``analytic.aws_any``); the planners take exactly PLANNER_CABLES (4)."""
+    ``analytic.aws_any``); so does the planner of one active base, the two-base planner takes exactly
+    PLANNER_CABLES (4)."""
     q = robot.n_cables
     lo, hi = cables
     src = f"{robot.source}: " if robot.source else ""

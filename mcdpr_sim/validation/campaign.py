@@ -69,7 +69,9 @@ Sizes: quick = 2 configurations x 2 directions per ideal-cable group, 1 x 2 per 
 (``Size.elastic``), and one Pareto plan plus one short-time plan (t2 = 0.4 s) on the planner's
 quick grid (about a minute on 2 cores); full = 12 x 6 per group (432 ideal and 288 elastic static
 cases) and every Pareto plan (P1-P3) plus three short-time plans (t2 = 0.8 s: only nu < 0;
-0.45 s and 0.4 s: mu < 0) on the planner's full grid.
+0.45 s and 0.4 s: mu < 0) on the planner's full grid, for the default robot and, issue 17, for
+six_cables (paper task) and two_active (``scenarios/tasks/two_active_left_pick.toml``), whose plans lie
+in ``plans/<robot>/`` (``trajectory.TRAJECTORY_TASKS``).
 """
 
 from __future__ import annotations
@@ -95,6 +97,8 @@ from mcdpr_sim.robot.errors import InputError
 
 from .cases import (
     GROUPS,
+    TRAJECTORY_ROBOT,
+    TRAJECTORY_ROBOTS,
     StaticCase,
     TrajectoryCase,
     case_dict,
@@ -141,7 +145,8 @@ CLAIM_POLL_S = 0.5
 @dataclass(frozen=True)
 class Size:
     """Campaign size: configurations and directions per group, planner grid, short-time plans;
-    ``elastic``: (configurations, directions) per elastic-cable group (None: as the others)."""
+    ``elastic``: (configurations, directions) per elastic-cable group (None: as the others);
+    ``robots``: the robots whose plans run (``trajectory.TRAJECTORY_TASKS``)."""
 
     n_configs: int
     n_directions: int
@@ -149,6 +154,7 @@ class Size:
     pareto_labels: tuple[str, ...]
     short_t2: tuple[float, ...]
     elastic: tuple[int, int] | None = None
+    robots: tuple[str, ...] = (TRAJECTORY_ROBOT,)
 
     def of(self, cables: str) -> tuple[int, int]:
         """(configurations, directions) of a group with this cable model."""
@@ -156,7 +162,7 @@ class Size:
 
 
 QUICK = Size(2, 2, True, ("P1",), (0.4,), elastic=(1, 2))
-FULL = Size(12, 6, False, ("P1", "P2", "P3"), (0.8, 0.45, 0.4))
+FULL = Size(12, 6, False, ("P1", "P2", "P3"), (0.8, 0.45, 0.4), robots=TRAJECTORY_ROBOTS)
 
 
 def static_cases(size: Size, seed: int = SEED, groups=GROUPS) -> list[StaticCase]:
@@ -989,7 +995,7 @@ def check_shard(shard) -> tuple[int, int]:
 def _size_block(size: Size, quick: bool, groups) -> dict:
     return {"quick": bool(quick), "n_configs": size.n_configs, "n_directions": size.n_directions,
             "elastic": list(size.of("elastic")), "pareto": list(size.pareto_labels), "short_t2": list(size.short_t2),
-            "groups": [list(g) for g in groups]}
+            "trajectory_robots": list(size.robots), "groups": [list(g) for g in groups]}
 
 
 def _write_manifest(out: Path, size: Size, quick: bool, groups, cases: list, shards: int) -> None:
@@ -1031,7 +1037,7 @@ def run_campaign(out_dir=None, quick: bool = False, workers: int | None = None, 
         from .trajectory import trajectory_cases
         tp = time.perf_counter()
         cases += trajectory_cases(out / "plans", size.quick_planner, size.pareto_labels, size.short_t2,
-                                  workers=workers or os.cpu_count() or 1)
+                                  workers=workers or os.cpu_count() or 1, robots=size.robots)
         t_plan = time.perf_counter() - tp
     _write_manifest(out, size, quick, groups, cases, 1 if shard is None else shard[1])
     results = run_cases(cases, out / "cases", workers, progress, stats, scheduler=scheduler, shard=shard)

@@ -18,7 +18,8 @@ from its reference when the cables lose authority (``static``). An elastic group
 configurations and directions as the ideal group of its robot and mode (same seed), so that each
 elastic case has an ideal twin.
 
-A **trajectory case** runs a plan file (``planners.export``) of the default robot.
+A **trajectory case** runs a plan file (``planners.export``) of the default robot or, issue 17, of
+six_cables and two_active (``TRAJECTORY_TASKS``: the task each robot plans).
 
 Configurations are drawn with ``np.random.default_rng(seed)`` (``sample_static_cases``)
 away from singular poses: the platform's corners stay 0.15 m off the exit lines, the
@@ -52,6 +53,16 @@ import numpy as np
 from mcdpr_sim import mjcf
 from mcdpr_sim.analytic.aws import capacity_margin
 from mcdpr_sim.robot import ROBOTS_DIR, Robot, load_robot
+
+#: The robot of the quick campaign's plans, and the task each robot of the trajectory campaign plans
+#: (``scenarios/tasks/``). Issue 17: six_cables (three cables a base: the planner's exact-facet maps,
+#: the active-set distribution) on the paper task; two_active (both bases driven: ``planners.two_bases``)
+#: on a left pick, since the paper task's grids are too fine for its two-base maps.
+TRAJECTORY_ROBOT = "planar_fastkit"
+TRAJECTORY_TASKS = {TRAJECTORY_ROBOT: "paper_pick_place.toml", "six_cables": "paper_pick_place.toml",
+                    "two_active": "two_active_left_pick.toml"}
+#: Robots whose plans the full campaign runs (the quick one: the default robot only).
+TRAJECTORY_ROBOTS = tuple(TRAJECTORY_TASKS)
 
 #: Robots of the static campaign, the modes run on each and the cable model (DESIGN.md: tipping
 #: binds only on the light bases; the tension floor robot has tau_min = 5 N). A group is

@@ -143,6 +143,10 @@ def sweep_from_dict(data: dict, source: str = "") -> Sweep:
     known = sorted(p.stem for p in ROBOTS_DIR.glob("*.toml"))
     if robot not in known:
         raise _fail("robot", f"unknown robot {robot!r}", f"use one of {', '.join(known)}")
+    n_active = len(robot_named(robot).active_bases)
+    if n_active != 1:                    # each design is planned by planners.planner (one active base)
+        raise _fail("robot", f"robot {robot!r} has {n_active} active bases but a sweep plans with one",
+                    "sweep a robot with one active base (e.g. planar_fastkit)")
     task = checked_name(data.get("task", "paper_pick_place"), "task", SweepFileError)
     tasks = sorted(p.stem for p in TASKS_DIR.glob("*.toml"))
     if task not in tasks:

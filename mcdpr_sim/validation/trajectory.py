@@ -1,11 +1,11 @@
 """Trajectory cases: the planner's plans run closed loop, margins and events compared.
 
 Plans (``trajectory_cases``): the planner (``planners.planner.plan_task``, paper case,
-default robot) gives its Pareto selection P1-P3, exported as is (no events
-expected). Plans outside the feasible time set keep P1's path and base scheme and
-shorten the second segment (t2 below the planner's t2_min; the base holds on segment
-2 at its junction position, so its speed bound still holds); mu and nu are recomputed at every
-path point (``aws.capacity_margin``, ``ats.twist_margin``) and the plan is written
+default robot; ``TRAJECTORY_TASKS`` for the others, two active bases by ``planners.two_bases``)
+gives its Pareto selection P1-P3, exported as is (no events expected). Plans outside the
+feasible time set keep P1's path and base scheme and shorten the second segment (t2 below the
+planner's t2_min; the bases hold on segment 2 at their junction positions, so their speed bounds
+still hold); mu and nu are recomputed at every path point (``aws.capacity_margin``, ``ats.twist_margin``) and the plan is written
 with the planner's exporter.
 
 Prediction (analytic, from the plan only): the simulator's own references
@@ -37,61 +37,81 @@ from mcdpr_sim.analytic.boundary import ray_exit
 from mcdpr_sim.control.tension import distribute
 from mcdpr_sim.sim.runner import PlanReference, SimOptions, load_checked_plan, run_plan
 
-from .cases import TrajectoryCase, case_dict, robot_named
+from .cases import TRAJECTORY_ROBOT as ROBOT
+from .cases import TRAJECTORY_TASKS, TrajectoryCase, case_dict, robot_named
 from .margins import tension_margins, tipping_margin_error, tipping_margins
 from .static import CONTROLLER_CAUSES, _first_event, _sim_rows, kind_of, seated_steps
 
-ROBOT = "planar_fastkit"
 
 def _sha(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
-def trajectory_cases(plan_dir, quick: bool, labels=("P1", "P2", "P3"), short_t2=(0.8,),
-                     workers: int = 2) -> list[TrajectoryCase]:
-    """Plan the paper case, export the selected Pareto plans and the short-t2 variants of P1."""
-    from planners.export import plan_dict, write_plan
+def _plan_robot(name: str, quick: bool, workers: int):
+    """Plan the trajectory task of robot ``name`` (``TRAJECTORY_TASKS``): (robot, task, result with
+    .selection, .schemes, .time_sets, .maps, export(scheme, label) -> plan dict, active base indices)."""
+    from planners.export import plan_dict
     from planners.paper_case import QUICK_RHO_STEP, QUICK_T_STEP
     from planners.planner import plan_task
-    from planners.task import default_task
-    from planners.trajectory import trajectory
+    from planners.task import TASKS_DIR, load_task
+    from planners.two_bases import plan_dict_two, plan_two_bases
 
-    robot = robot_named(ROBOT)
-    task = default_task()
+    robot = robot_named(name)
+    task = load_task(TASKS_DIR / TRAJECTORY_TASKS[name])
+    if len(robot.active_bases) > 1:          # the two-base planner (its grid steps are exact, from t_step)
+        if quick:
+            task = dataclasses.replace(task, t_step=QUICK_T_STEP)
+        res = plan_two_bases(robot, task)
+        return robot, task, res, lambda sc, label: plan_dict_two(robot, task, res.maps, sc, label), robot.active_bases
     if quick:
         task = dataclasses.replace(task, rho_step=QUICK_RHO_STEP, t_step=QUICK_T_STEP)
     res = plan_task(robot, task, workers=max(1, workers), progress=None)
-    plan_dir = Path(plan_dir)
-    cases, seen = [], set()
-    for s in res.selection:
-        if s.label not in labels or (s.t1, s.t2) in seen:
-            continue
-        seen.add((s.t1, s.t2))
-        p = plan_dict(robot, task, res.maps.samples, res.schemes[s.label], res.maps.rho_step, label=s.label)
-        path = write_plan(plan_dir / f"{s.label}.json", p)
-        cases.append(TrajectoryCase(str(path), _sha(path), ROBOT, s.label, False))
-    base = res.schemes[res.selection[0].label]
-    samples, j = res.maps.samples, robot.active_base
-    for t2 in short_t2:
-        if t2 >= base.times[1]:
-            continue
-        times = (base.times[0], float(t2))
-        tr = trajectory(samples, times, task.dwell)
-        rho = np.broadcast_to(robot.default_rho(), (samples.n_points, robot.n_bases)).copy()
-        # Segment 1's base scheme; the base holds on segment 2 (a shorter t2 must not speed it up).
-        k1 = int(samples.first[1])
-        beta = base.beta.copy()
-        beta[k1:] = beta[k1 - 1]
-        rho[:, j] = beta
-        mu = capacity_margin(robot, rho, tr.pose, tr.wrench).mu
-        nu = twist_margin(robot, rho, tr.pose, tr.twist)
-        sc = dataclasses.replace(base, times=times, beta=beta, mu=mu, nu=nu, f2=float("nan"))
-        label = f"{res.selection[0].label}_t2_{t2:.2f}s"
-        p = plan_dict(robot, task, samples, sc, res.maps.rho_step, label=label)
-        p["objectives"]["f2"] = None
-        p["note"] = (f"outside the feasible time set: {res.selection[0].label}'s path and base scheme with "
-                     f"t2 = {t2} s (t2_min = {res.time_sets.t2_min} s); mu, nu recomputed at the points")
-        path = write_plan(plan_dir / f"{label}.json", p)
-        cases.append(TrajectoryCase(str(path), _sha(path), ROBOT, label, bool(mu.min() < 0 or nu.min() < 0)))
+    return (robot, task, res, lambda sc, label: plan_dict(robot, task, res.maps.samples, sc, res.maps.rho_step,
+                                                           label=label), (robot.active_base,))
+
+
+def trajectory_cases(plan_dir, quick: bool, labels=("P1", "P2", "P3"), short_t2=(0.8,),
+                     workers: int = 2, robots=(ROBOT,)) -> list[TrajectoryCase]:
+    """Plan each robot's task (``TRAJECTORY_TASKS``), export the selected Pareto plans and the
+    short-t2 variants of P1. The default robot's plans go to plan_dir with labels P1, P1_t2_0.80s, ...;
+    another robot's to plan_dir/<robot>/ with labels prefixed by its name (six_cables_P1, ...)."""
+    from planners.export import write_plan
+    from planners.trajectory import trajectory
+
+    cases = []
+    for name in robots:
+        robot, task, res, export, active = _plan_robot(name, quick, workers)
+        folder = Path(plan_dir) if name == ROBOT else Path(plan_dir) / name
+        prefix = "" if name == ROBOT else f"{name}_"
+        seen = set()
+        for s in res.selection:
+            if s.label not in labels or (s.t1, s.t2) in seen:
+                continue
+            seen.add((s.t1, s.t2))
+            path = write_plan(folder / f"{prefix}{s.label}.json", export(res.schemes[s.label], prefix + s.label))
+            cases.append(TrajectoryCase(str(path), _sha(path), name, prefix + s.label, False))
+        base = res.schemes[res.selection[0].label]
+        samples = res.maps.samples
+        for t2 in short_t2:
+            if t2 >= base.times[1]:
+                continue
+            times = (base.times[0], float(t2))
+            tr = trajectory(samples, times, task.dwell)
+            rho = np.broadcast_to(robot.default_rho(), (samples.n_points, robot.n_bases)).copy()
+            # Segment 1's base scheme; the bases hold on segment 2 (a shorter t2 must not speed them up).
+            k1 = int(samples.first[1])
+            beta, index = base.beta.copy(), base.index.copy()
+            beta[k1:], index[k1:] = beta[k1 - 1], index[k1 - 1]
+            rho[:, list(active)] = beta.reshape(samples.n_points, len(active))
+            mu = capacity_margin(robot, rho, tr.pose, tr.wrench).mu
+            nu = twist_margin(robot, rho, tr.pose, tr.twist)
+            sc = dataclasses.replace(base, times=times, beta=beta, index=index, mu=mu, nu=nu, f2=float("nan"))
+            label = f"{prefix}{res.selection[0].label}_t2_{t2:.2f}s"
+            p = export(sc, label)
+            p["objectives"]["f2"] = None
+            p["note"] = (f"outside the feasible time set: {res.selection[0].label}'s path and base scheme with "
+                         f"t2 = {t2} s (t2_min = {res.time_sets.t2_min} s); mu, nu recomputed at the points")
+            path = write_plan(folder / f"{label}.json", p)
+            cases.append(TrajectoryCase(str(path), _sha(path), name, label, bool(mu.min() < 0 or nu.min() < 0)))
     return cases
 
 def _crossing(t: np.ndarray, x: np.ndarray) -> tuple[float | None, int | None]:

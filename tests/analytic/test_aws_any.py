@@ -9,7 +9,7 @@ from scipy.spatial import ConvexHull
 from support import many_cable_robot, sample_configs, sample_wrenches
 
 from mcdpr_sim.analytic.aws import Status, capacity_margin, tension_set
-from mcdpr_sim.analytic.aws_any import capacity_margin_any, row_blocks
+from mcdpr_sim.analytic.aws_any import aws_facets, capacity_margin_any, facets_any, row_blocks, worst_case_halfspaces
 from mcdpr_sim.analytic.polytope import enumerate_vertices
 from mcdpr_sim.analytic.projection import capacity_margin_generic
 
@@ -121,3 +121,42 @@ def test_ray_exits_of_six_cables_match_the_generic_facets_and_the_distribution()
             kinds |= set(ex.kinds)
             rays += 1
     assert rays >= 12 and {"slack", "tipping", "sliding"} <= kinds
+
+
+@pytest.mark.parametrize("q, friction", [(6, None), (8, 0.4), (4, 0.3)])
+def test_batched_facets_give_the_exact_margin(q, friction):
+    """``aws_facets`` (the batched kernel, copies merged) gives capacity_margin_any's mu and
+    status, inside and outside, and the facets of ``facets_any`` up to the merged copies."""
+    robot = many_cable_robot(q, base_mass=8.0, friction=friction)
+    rho, pose, w, acc = _sample(robot, 10 + q, 200)
+    A = aws_facets(robot, rho, pose, base_accel=acc)
+    m = capacity_margin_any(robot, rho, pose, w, base_accel=acc)
+    np.testing.assert_array_equal(A.status, m.status)
+    ok = m.status == Status.OK
+    assert ok.mean() > 0.9 and 0.2 < (m.mu[ok] > 0).mean() < 0.8
+    np.testing.assert_allclose(A.margin(w)[ok], m.mu[ok], rtol=0, atol=MU_TOL)
+    assert np.all(np.isinf(A.halfspaces.offsets[~ok]))                  # no facet unless OK
+    i = int(np.flatnonzero(ok)[0])
+    N, H, _, _ = facets_any(robot, rho[i], pose[i], base_accel=acc[i])
+    used = np.isfinite(A.halfspaces.offsets[i])
+    # Every listed facet is one of the merged set (same normal and offset, to round-off).
+    dist = np.abs(N[:, None, :] - A.halfspaces.normals[i, used][None]).max(-1) + np.abs(
+        H[:, None] - A.halfspaces.offsets[i, used][None]) / 100.0
+    assert dist.min(1).max() < 1e-10 and used.sum() <= len(H)
+
+
+def test_worst_case_facets_are_the_worst_margin_over_the_base_acceleration():
+    robot = many_cable_robot(6, base_mass=8.0, friction=0.4)
+    rho, pose, w, _ = _sample(robot, 3, 150)
+    A = 1.5                                                               # m/s^2 on base 2
+    N, H, st = worst_case_halfspaces(robot, rho, pose, 1, A)
+    acc = np.zeros_like(rho)
+    acc[:, 1] = A
+    ref = np.minimum(capacity_margin_any(robot, rho, pose, w, base_accel=acc).mu,
+                     capacity_margin_any(robot, rho, pose, w, base_accel=-acc).mu)
+    ok = st == Status.OK
+    mu = np.where(np.isfinite(H), H - np.einsum("cli,ci->cl", np.where(np.isfinite(H)[..., None], N, 0), w),
+                  np.inf).min(-1)
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(mu[ok], ref[ok], rtol=0, atol=MU_TOL)
+    assert np.all(ref[~ok] == -np.inf)

@@ -63,8 +63,10 @@ def segments_table(text: str) -> str:
     return text[:start] + '[segments]\nname = "pick"\nmass = 1.0\n\n' + text[end:]
 
 
-EXTRA_CABLE = ('\n[[cables]]\nname = "c5"\nbase = "mb2"\nexit = "upper"\nattachment = "upper_right"\n'
-               'tau_min = 0.0\ntau_max = 45.0\nspeed_max = 2.0\n')
+# Five more cables (nine: over the 8 the analysis and the planners take), spread so no base carries more than 4.
+EXTRA_CABLES = "".join(f'\n[[cables]]\nname = "c{i}"\nbase = "mb{1 + i % 2}"\nexit = "upper"\n'
+                       f'attachment = "upper_{"left" if i % 2 else "right"}"\n'
+                       'tau_min = 0.0\ntau_max = 45.0\nspeed_max = 2.0\n' for i in range(5, 10))
 THIRD_SEGMENT = '[[segments]]\nname = "back"\nmass = 1.0\npoints = 50\n\n[time]'
 
 # name: (mutation of the text or OnPath writer, needles of the one stderr line)
@@ -106,7 +108,7 @@ CASES: dict[str, tuple[object, tuple[str, ...]]] = {
     # --- the robot it names ---
     "robot is a folder": (robot_path("'{tmp}'"), ("is a folder", "robot file")),
     "robot file missing": (robot_path("'{tmp}/none.toml'"), ("none.toml", "no such robot file")),
-    "robot with 5 cables": (with_robot(lambda t: t + EXTRA_CABLE), ("cables:", "5 cables", "exactly 4")),
+    "robot with 9 cables": (with_robot(lambda t: t + EXTRA_CABLES), ("cables:", "9 cables", "4 to 8")),
     "robot exit below ground": (with_robot(sub("lower = [0.35, 0.75]", "lower = [0.35, -0.75]")),
                                 ("bases[0].exits.lower", "below the ground")),
     "robot without an active base": (with_robot(then(sub('role = "active"', 'role = "passive"'),

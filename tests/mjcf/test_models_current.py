@@ -94,3 +94,14 @@ def test_committed_scene_stands(name):
     assert moved < STAND_TOL_M, f"{name}: the platform moved {moved * 1e3:.2f} mm in {STAND_S} s"
     assert np.all(np.abs(d.qpos[idx.base_qpos[:, 2]]) < 1e-3)          # no base tipped
     assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, VIEWER_HOLD) >= 0
+
+
+def test_issue17_robots_are_committed():
+    """The six-cable and the two-active-base robots have committed models (issue 17): one tendon and
+    one motor per cable, and a drive on each active base."""
+    for name in ("six_cables", "two_active"):
+        assert name in mjcf.MODEL_ROBOTS
+        robot, _ = mjcf.committed_robot(name)
+        m = mujoco.MjModel.from_xml_path(str(mjcf.MODELS_DIR / name / "scene.xml"))
+        assert m.ntendon == robot.n_cables
+        assert m.nu >= robot.n_cables + len(robot.active_bases)

@@ -166,7 +166,8 @@ def _five_cables(d):
 
 def test_cable_counts_load_within_the_supported_range(tmp_path):
     """robot_from_dict and load_robot(supported=False) keep any count (the generic projection
-    handles it); load_robot takes 4 to 8 cables (the analysis, the simulator), the planner exactly 4."""
+    handles it); load_robot takes 4 to 8 cables (the analysis, the simulator, the planner), the two-base
+    planner exactly 4."""
     from support import DEFAULT_FILE
 
     from mcdpr_sim.robot.description import require_supported
@@ -175,9 +176,9 @@ def test_cable_counts_load_within_the_supported_range(tmp_path):
     r = robot_from_dict(d)
     assert r.n_cables == 5
     assert require_supported(r) is r
-    with pytest.raises(RobotFileError, match=r"^cables: robot 'planar_fastkit' has 5 cables but the planner "
-                                             r"handles exactly 4"):
-        require_supported(r, "the planner", (4, 4))
+    with pytest.raises(RobotFileError, match=r"^cables: robot 'planar_fastkit' has 5 cables but the two-base "
+                                             r"planner handles exactly 4"):
+        require_supported(r, "the two-base planner", (4, 4))
     extra = "".join(f'\n[[cables]]\nname = "c{k}"\nbase = "mb2"\nexit = "upper"\nattachment = "lower_right"\n'
                     f"tau_min = 0.0\ntau_max = 45.0\nspeed_max = 2.0\n" for k in range(5, 10))
     f = tmp_path / "nine.toml"

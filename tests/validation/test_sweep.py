@@ -65,6 +65,8 @@ def test_design_robot_applies_every_parameter():
     ("[parameters]\nbase_mass = {lo = 150.0, hi = 20.0}", "parameters.base_mass.lo: lo = 150 > hi = 20"),
     ("[parameters]\ntau_max = {values = [-5.0]}", "parameters.tau_max.values[0]: must be > 0.0"),
     ("robot = \"fastkit\"\n[parameters]\nbase_mass = {values = [1.0]}", "robot: unknown robot 'fastkit'"),
+    ("robot = \"two_active\"\n[parameters]\nbase_mass = {values = [1.0]}",
+     "robot: robot 'two_active' has 2 active bases but a sweep plans with one"),
     ("method = \"lhs\"\n[parameters]\nbase_mass = {values = [1.0]}", "parameters.base_mass: values is for a grid"),
     ("[parameters]", "parameters: no parameter to sweep"),
 ])
