@@ -4,9 +4,13 @@ Each kernel computes exactly what a documented numpy function defines, without
 the large temporaries; ``tests/planners/test_planner_kernels.py`` compares them:
 
 * ``fold_lines``      = ``planners.maps.lines_reference`` (fold half-spaces into
-  margin lines in x, the feasible interval, the exact two-stage pruning);
+  margin lines in x, the feasible interval, the exact two-stage pruning); its per-configuration
+  parts ``add_line`` and ``prune_row`` are shared with ``planners._fused_kernels``;
 * ``segment_pass``    = ``planners.timesets.segment_values_reference`` (stage
   values from the lines, the speed-bounded window max, one pass per segment time);
+* ``segment_pass_live`` = ``segment_pass`` on each row's live (finite) cell range only, rows over
+  threads (work grows with the reachable cells, not with every cell at every time);
+* ``pair_max_live``   = ``pair_max`` over the overlap of the rows' finite ranges;
 * ``evaluate_lines``  = ``planners.maps.MarginLines.evaluate_reference`` (margins of given
   points at given times from their lines);
 * ``window_max_rows`` = ``planners.dp.window_max`` (van Herk / Gil-Werman, O(N) per row);
@@ -58,84 +62,112 @@ def fold_lines(normals, offsets, ok, c, e, box, xr0, xr1, power, pieces, rtol): 
     count = np.zeros(C, np.int64)
     x_lo_out = np.empty(C)
     x_hi_out = np.empty(C)
-    la = np.empty(L)
-    lb = np.empty(L)
-    f = np.empty((pieces + 1, L))
-    edges = np.empty(pieces + 1)
-    s1 = np.empty(L, np.int64)
+    la, lb, f, edges, s1 = fold_scratch(L, pieces)
     for n in range(C):
-        nl = 0
-        x_lo, x_hi = -np.inf, np.inf
-        bad = not ok[n]
-        for l in range(L):
-            o = offsets[n, l]
-            if not np.isfinite(o):
-                continue
-            n0, n1, n2 = normals[n, l, 0], normals[n, l, 1], normals[n, l, 2]
-            a = (o - (abs(n0) * box[0] + abs(n1) * box[1] + abs(n2) * box[2])
-                 - (n0 * c[n, 0] + n1 * c[n, 1] + n2 * c[n, 2]))
-            b = n0 * e[n, 0] + n1 * e[n, 1] + n2 * e[n, 2]
-            la[nl], lb[nl] = a, b
-            nl += 1
-            if b > 0:
-                x_hi = min(x_hi, a / b)
-            elif b < 0:
-                x_lo = max(x_lo, a / b)
-            elif a < 0:
-                bad = True
-        if bad:
-            x_lo, x_hi = np.inf, -np.inf
-        u0, u1 = max(xr0, x_lo), min(xr1, x_hi)
-        if u0 > u1:
-            x_lo_out[n], x_hi_out[n] = np.inf, -np.inf
-            continue
-        x_lo_out[n], x_hi_out[n] = x_lo, x_hi
-        # Stage 1: piecewise bound on the envelope (pieces uniform in T between the clipped ends).
-        T0 = _t_of_x(u1, power)
-        T1 = _t_of_x(u0 if u0 > 0 else 1e-300, power)
-        if xr0 > 0:
-            T1 = min(T1, _t_of_x(xr0, power))
-        for i in range(1, pieces):
-            edges[i] = _x_of_t(T0 + (T1 - T0) * (i / pieces), power)
-        edges[0], edges[pieces] = u1, u0
-        for i in range(pieces + 1):
-            for l in range(nl):
-                f[i, l] = la[l] - lb[l] * edges[i]
-        n1s = 0
-        for l in range(nl):
-            s1[l] = 0
-        for p in range(pieces):
-            U = np.inf
-            for l in range(nl):
-                U = min(U, max(f[p + 1, l], f[p, l]))
-            thr = U + rtol * (abs(U) + 1.0)
-            for l in range(nl):
-                if min(f[p + 1, l], f[p, l]) <= thr:
-                    s1[l] = 1
-        for l in range(nl):
-            if s1[l]:
-                la[n1s], lb[n1s] = la[l], lb[l]
-                n1s += 1
-        # Stage 2: exact envelope test on the survivors.
-        cnt = 0
-        for l in range(n1s):
-            lo, hi = -np.inf, np.inf
-            never = False
-            for m in range(n1s):
-                da = la[l] - la[m]
-                db = lb[l] - lb[m]
-                d = da - rtol * (abs(la[l]) + abs(la[m]) + 1.0)
-                if db > 0:
-                    lo = max(lo, d / db)
-                elif db < 0:
-                    hi = min(hi, d / db)
-                elif d > 0:
-                    never = True
-            if not never and max(lo, u0) <= min(hi, u1):
-                a_out[n, cnt], b_out[n, cnt] = la[l], lb[l]
-                cnt += 1
-        count[n] = cnt
+        count[n], x_lo_out[n], x_hi_out[n] = fold_row(normals[n], offsets[n], ok[n], c[n], e[n], box, xr0, xr1,
+                                                      power, pieces, rtol, la, lb, f, edges, s1, a_out[n], b_out[n])
     return a_out, b_out, count, x_lo_out, x_hi_out
+
+
+@numba.njit(cache=True)
+def fold_scratch(L, pieces):  # pragma: no cover - compiled
+    """Scratch arrays of ``fold_row`` for L half-space slots."""
+    return np.empty(L), np.empty(L), np.empty((pieces + 1, L)), np.empty(pieces + 1), np.empty(L, np.int64)
+
+
+@numba.njit(cache=True)
+def fold_row(normals, offsets, ok, c, e, box, xr0, xr1, power, pieces, rtol, la, lb, f, edges, s1,
+             a_out, b_out):  # pragma: no cover - compiled
+    """One configuration of ``fold_lines``: half-spaces normals (L, 3), offsets (L,), ok, c, e (3,);
+    scratch from ``fold_scratch``; writes the kept lines to a_out, b_out (L,) (left as the caller
+    set them beyond the count). Returns (count, x_lo, x_hi)."""
+    L = offsets.shape[0]
+    nl = 0
+    x_lo, x_hi = -np.inf, np.inf
+    bad = not ok
+    for l in range(L):
+        o = offsets[l]
+        if not np.isfinite(o):
+            continue
+        nl, x_lo, x_hi, bad = add_line(o, normals[l, 0], normals[l, 1], normals[l, 2], c, e, box, la, lb, nl,
+                                       x_lo, x_hi, bad)
+    return prune_row(la, lb, nl, x_lo, x_hi, bad, xr0, xr1, power, pieces, rtol, f, edges, s1, a_out, b_out)
+
+
+@numba.njit(cache=True, inline="always")
+def add_line(o, n0, n1, n2, c, e, box, la, lb, nl, x_lo, x_hi, bad):  # pragma: no cover - compiled
+    """Fold half-space (n, o) into line nl: a = o - |n| . box - n . c, b = n . e (three-term sums left
+    to right), and narrow the feasible interval. Returns (nl + 1, x_lo, x_hi, bad). Shared by
+    ``fold_row`` and the fused map kernel (``planners._fused_kernels``): the same operations."""
+    a = (o - (abs(n0) * box[0] + abs(n1) * box[1] + abs(n2) * box[2])
+         - (n0 * c[0] + n1 * c[1] + n2 * c[2]))
+    b = n0 * e[0] + n1 * e[1] + n2 * e[2]
+    la[nl], lb[nl] = a, b
+    if b > 0:
+        x_hi = min(x_hi, a / b)
+    elif b < 0:
+        x_lo = max(x_lo, a / b)
+    elif a < 0:
+        bad = True
+    return nl + 1, x_lo, x_hi, bad
+
+
+@numba.njit(cache=True)
+def prune_row(la, lb, nl, x_lo, x_hi, bad, xr0, xr1, power, pieces, rtol, f, edges, s1,
+              a_out, b_out):  # pragma: no cover - compiled
+    """The two pruning stages of ``fold_lines`` on lines la, lb [:nl] with feasible interval
+    [x_lo, x_hi] (bad: empty); writes the kept lines to a_out, b_out. Returns (count, x_lo, x_hi)
+    (inf, -inf when empty on the grid's range)."""
+    if bad:
+        x_lo, x_hi = np.inf, -np.inf
+    u0, u1 = max(xr0, x_lo), min(xr1, x_hi)
+    if u0 > u1:
+        return 0, np.inf, -np.inf
+    # Stage 1: piecewise bound on the envelope (pieces uniform in T between the clipped ends).
+    T0 = _t_of_x(u1, power)
+    T1 = _t_of_x(u0 if u0 > 0 else 1e-300, power)
+    if xr0 > 0:
+        T1 = min(T1, _t_of_x(xr0, power))
+    for i in range(1, pieces):
+        edges[i] = _x_of_t(T0 + (T1 - T0) * (i / pieces), power)
+    edges[0], edges[pieces] = u1, u0
+    for i in range(pieces + 1):
+        for l in range(nl):
+            f[i, l] = la[l] - lb[l] * edges[i]
+    n1s = 0
+    for l in range(nl):
+        s1[l] = 0
+    for p in range(pieces):
+        U = np.inf
+        for l in range(nl):
+            U = min(U, max(f[p + 1, l], f[p, l]))
+        thr = U + rtol * (abs(U) + 1.0)
+        for l in range(nl):
+            if min(f[p + 1, l], f[p, l]) <= thr:
+                s1[l] = 1
+    for l in range(nl):
+        if s1[l]:
+            la[n1s], lb[n1s] = la[l], lb[l]
+            n1s += 1
+    # Stage 2: exact envelope test on the survivors.
+    cnt = 0
+    for l in range(n1s):
+        lo, hi = -np.inf, np.inf
+        never = False
+        for m in range(n1s):
+            da = la[l] - la[m]
+            db = lb[l] - lb[m]
+            d = da - rtol * (abs(la[l]) + abs(la[m]) + 1.0)
+            if db > 0:
+                lo = max(lo, d / db)
+            elif db < 0:
+                hi = min(hi, d / db)
+            elif d > 0:
+                never = True
+        if not never and max(lo, u0) <= min(hi, u1):
+            a_out[cnt], b_out[cnt] = la[l], lb[l]
+            cnt += 1
+    return cnt, x_lo, x_hi
 
 
 @numba.njit(cache=True)
@@ -252,6 +284,142 @@ def segment_pass(a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_nu, nl_n
                             v = wk * m if i == 0 else wk * m + W[r, j]
                 V[r, j] = v
     return V
+
+
+@numba.njit(cache=True)
+def _segment_rows(rows, a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_nu, nl_nu, n_comp, weight,
+                  order, x_mu, x_nu, w, start, need_lo, need_hi, V):  # pragma: no cover - compiled
+    """``segment_pass`` for the rows ``rows`` of V (R, N), which enters all -inf, over live ranges.
+
+    Each row keeps the range [lo, hi] of its finite values (outside it V is -inf); the next point
+    can be finite only on [lo - w, hi + w] clipped to the computed cells, so the window max and the
+    stage values are taken there only (the window max of the clipped piece is the whole row's:
+    the cells left out are -inf), and a row with no finite value is done (stage values are never
+    +inf). Only cells that can still reach [need_lo, need_hi] at the last point are computed (a
+    cell at point i reaches at most the sum of the later windows away), so V is exact there and
+    -inf or exact elsewhere. Same operations as ``segment_pass`` on every cell it computes.
+    """
+    nr = rows.shape[0]
+    N = a_mu.shape[1]
+    W = np.empty((nr, N))
+    lo = np.zeros(nr, np.int64)
+    hi = np.full(nr, -1, np.int64)
+    c0 = np.zeros(nr, np.int64)                  # cells [c0, c1) computed at this point
+    c1 = np.zeros(nr, np.int64)
+    reach = np.zeros(nr, np.int64)               # sum of the windows into the points after this one
+    for q in range(nr):
+        for i in range(1, w.shape[0]):
+            reach[q] += min(w[i, rows[q]], N)
+    wm = 0
+    for i in range(w.shape[0]):
+        for q in range(nr):
+            wm = max(wm, min(w[i, rows[q]], N))
+    buf_g = np.empty(N + 4 * wm + 2)
+    buf_h = np.empty(N + 4 * wm + 2)
+    buf_p = np.empty(N + 4 * wm + 2)
+    for i in range(order.shape[0]):
+        k = order[i]
+        nc = n_comp[k]
+        jmin, jmax = N, 0
+        for q in range(nr):
+            r = rows[q]
+            if i == 0:
+                a, b = 0, min(nc, 1) if start else nc
+                for j in range(a, b):
+                    W[q, j] = 0.0
+            elif lo[q] > hi[q]:
+                a, b = 0, 0                      # no finite value left: the row stays -inf
+            else:
+                ww = min(w[i, r], N)
+                reach[q] -= ww
+                a, b = max(0, lo[q] - ww), min(N, hi[q] + ww + 1)
+                _window_max_row(V[r, a:b], ww, W[q, a:b], buf_g, buf_h, buf_p)
+                b = min(b, nc)
+            a, b = max(a, need_lo - reach[q]), min(b, need_hi + reach[q] + 1)
+            for j in range(lo[q], hi[q] + 1):
+                if j < a or j >= b:
+                    V[r, j] = -np.inf            # live cells left out of this point's range
+            a = min(a, b)
+            c0[q], c1[q] = a, b
+            lo[q], hi[q] = N, -1
+            if a < b:
+                jmin, jmax = min(jmin, a), max(jmax, b)
+        nm, nn, wk = nl_mu[k], nl_nu[k], weight[k]
+        for j in range(jmin, jmax):
+            lm, hm, ln, hn = lo_mu[k, j], hi_mu[k, j], lo_nu[k, j], hi_nu[k, j]
+            for q in range(nr):
+                if j < c0[q] or j >= c1[q]:
+                    continue
+                r = rows[q]
+                v = -np.inf
+                x = x_mu[r]
+                if W[q, j] > -np.inf and x >= lm and x <= hm:
+                    m = np.inf
+                    for l in range(nm):
+                        m = min(m, a_mu[k, j, l] - b_mu[k, j, l] * x)
+                    y = x_nu[r]
+                    if m >= 0 and y >= ln and y <= hn:
+                        qq = np.inf
+                        for l in range(nn):
+                            qq = min(qq, a_nu[k, j, l] - b_nu[k, j, l] * y)
+                        if qq >= 0:
+                            v = wk * m if i == 0 else wk * m + W[q, j]
+                V[r, j] = v
+                if v > -np.inf:
+                    lo[q], hi[q] = min(lo[q], j), max(hi[q], j)
+
+
+@numba.njit(cache=True, parallel=True)
+def segment_pass_live(a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_nu, nl_nu, n_comp, weight,
+                      order, x_mu, x_nu, w, start, need_lo, need_hi, groups):  # pragma: no cover - compiled
+    """``segment_pass`` over each row's live range (``_segment_rows``): bit-identical on the cells
+    [need_lo, need_hi] (all cells: 0, N - 1), -inf or identical elsewhere; the rows interleaved
+    over ``groups`` threads (rows die early at short times: interleaving shares them)."""
+    R = x_mu.shape[0]
+    N = a_mu.shape[1]
+    V = np.full((R, N), -np.inf)
+    G = max(1, min(groups, R))
+    for g in numba.prange(G):
+        rows = np.arange(g, R, G)
+        _segment_rows(rows, a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_nu, nl_nu, n_comp, weight,
+                      order, x_mu, x_nu, w, start, need_lo, need_hi, V)
+    return V
+
+
+@numba.njit(cache=True)
+def _finite_range(V):  # pragma: no cover - compiled
+    """First and last column (R,), (R,) of each row's finite values (lo > hi: none)."""
+    R, N = V.shape
+    lo = np.full(R, N, np.int64)
+    hi = np.full(R, -1, np.int64)
+    for i in range(R):
+        for r in range(N):
+            if V[i, r] > -np.inf:
+                lo[i] = r
+                break
+        for r in range(N - 1, -1, -1):
+            if V[i, r] > -np.inf:
+                hi[i] = r
+                break
+    return lo, hi
+
+
+@numba.njit(cache=True, parallel=True)
+def pair_max_live(V1, U2):  # pragma: no cover - compiled
+    """``pair_max`` (bit-identical) over the overlap of the rows' finite ranges: a column where
+    V1[i] or U2[j] is -inf adds -inf (no +inf: values are finite or -inf). Rows in parallel."""
+    n1 = V1.shape[0]
+    n2 = U2.shape[0]
+    lo1, hi1 = _finite_range(V1)
+    lo2, hi2 = _finite_range(U2)
+    out = np.full((n1, n2), -np.inf)
+    for i in numba.prange(n1):
+        for j in range(n2):
+            best = -np.inf
+            for r in range(max(lo1[i], lo2[j]), min(hi1[i], hi2[j]) + 1):
+                best = max(best, V1[i, r] + U2[j, r])
+            out[i, j] = best
+    return out
 
 
 @numba.njit(cache=True)

@@ -25,6 +25,12 @@ test (``_on_envelope``). ``lines_reference`` is the numpy definition of the fold
 both stages; ``_lines`` runs the compiled ``planners._kernels.fold_lines``
 (bit-identical, tested), and ``MarginLines.evaluate`` the compiled evaluation.
 
+Fused path (4 cables, the default there): ``_fused`` computes a batch's AWS and ATS half-spaces
+and folds them into lines in one compiled pass (``planners._fused_kernels.map_lines``: the same
+kernels on block-sized scratch, no (C, 156, 3) arrays), bit-identical to the staged
+``_aws_halfspaces`` + ``_lines`` of ``_work`` (tests/planners/test_fused_maps.py), about twice as
+fast. Other cable counts always take the staged path.
+
 Base acceleration: with a finite ``accel_max`` A on the active base the AWS is taken at the
 worst base acceleration in [-A, A] (``_aws_halfspaces``: the d'Alembert force -m_b a_b at the
 base's cog enters the tipping and sliding rows; the half-spaces' normals do not depend on a_b
@@ -203,6 +209,55 @@ def _lines(normals: np.ndarray, offsets: np.ndarray, status: np.ndarray, c: np.n
 _JOB: dict | None = None
 
 
+def _fused_constants(robot: Robot, samples: PathSamples, rho_fixed: np.ndarray, j: int, accel_max: float) -> tuple:
+    """The robot's constants for ``_fused_kernels.map_lines`` (4 cables), checked as ``aws`` / ``ats``
+    check them: tension limits, and accel_max within ``statics.ACCEL_LIMIT``."""
+    from mcdpr_sim.analytic import _tension_set_kernels, geometry, statics
+    from mcdpr_sim.analytic import aws as aws_mod
+    from mcdpr_sim.analytic.ats import elimination_pairs
+    from mcdpr_sim.analytic.polytope import ZERO_TOL
+
+    aws_mod.check_tension_limits(robot)
+    if not math.isinf(accel_max):
+        acc = np.zeros(robot.n_bases)
+        acc[j] = accel_max
+        statics.base_accelerations(robot, acc)                       # raises beyond ACCEL_LIMIT
+    a = robot.arrays
+    c = np.ascontiguousarray
+    base_c = aws_mod.base_constants(robot)
+    t = int(_tension_set_kernels.n_base_rows(base_c, True))
+    # The ATS is numpy's in the staged path: take its attachment vectors (they depend on the pose only).
+    K = samples.n_points
+    r_np = geometry.cable_geometry(robot, np.broadcast_to(rho_fixed, (K, len(rho_fixed))), samples.pose).r
+    return (c(r_np, dtype=float), c(a.exit_local, dtype=float), c(a.attach_local, dtype=float),
+            c(a.cable_base, dtype=np.int64), base_c, c(a.tau_min, dtype=float), c(a.tau_max, dtype=float),
+            float(geometry.MIN_CABLE_LENGTH), float(aws_mod.SINGULAR_TOL), c(aws_mod._fm_pairs(4, t), dtype=np.int64),
+            c(a.speed_max, dtype=float), float(a.rho_dot_max[j]), c(elimination_pairs(robot)[0], dtype=np.int64),
+            float(ZERO_TOL))
+
+
+def _fused(sl: slice):
+    """``_work`` for a 4-cable robot by the fused kernel (``planners._fused_kernels``; bit-identical)."""
+    from . import _fused_kernels
+
+    J = _JOB
+    r_np, exit_local, attach_local, cable_base, base_c, tau_min, tau_max, min_length, singular_tol, aws_pairs, \
+        speed_max, v_max, ats_pairs, zero_tol = J["fused"]
+    out = _fused_kernels.map_lines(
+        np.ascontiguousarray(J["kk"][sl], np.int64), np.ascontiguousarray(J["rr"][sl], np.int64), J["grid"],
+        np.ascontiguousarray(J["rho_fixed"], float), int(J["j"]), np.ascontiguousarray(J["pose"], float), r_np,
+        np.ascontiguousarray(J["c"], float), np.ascontiguousarray(J["e"], float), np.ascontiguousarray(J["v"], float),
+        np.ascontiguousarray(J["rws_box"], float), np.ascontiguousarray(J["rts_box"], float), np.array(J["x_mu"]),
+        np.array(J["x_nu"]), float(J["accel_max"]), exit_local, attach_local, cable_base, base_c, tau_min, tau_max,
+        min_length, singular_tol, aws_pairs, speed_max, v_max, ats_pairs, zero_tol, PRUNE_PIECES, PRUNE_RTOL)
+
+    def trim(a, b, count, lo, hi):
+        L = max(int(count.max(initial=0)), 1)
+        return a[:, :L].copy(), b[:, :L].copy(), lo, hi
+
+    return sl, trim(*out[:5]), trim(*out[5:])
+
+
 def _work(sl: slice):
     """Lines of the configurations kk[sl], rr[sl] of the current job (see build_maps)."""
     J = _JOB
@@ -239,7 +294,11 @@ def _aws_halfspaces(robot: Robot, rho: np.ndarray, pose: np.ndarray, j: int, acc
     min(o_l(+A), o_l(-A)), and the set of wrenches feasible for every a_b in the interval is
     AWS(+A) cap AWS(-A) (tensions for +A and -A combine convexly into tensions for any a_b between:
     the constraints are linear in (tau, a_b)). Its margin is min(mu(+A), mu(-A)) = min_a mu(a).
+    Other cable counts: the exact facets by hyperplane shifting (``analytic.aws_any.worst_case_halfspaces``).
     """
+    if robot.n_cables != 4:
+        from mcdpr_sim.analytic.aws_any import worst_case_halfspaces
+        return worst_case_halfspaces(robot, rho, pose, j, accel_max)
     if math.isinf(accel_max):
         A = aws(robot, rho, pose)
         return A.halfspaces.normals, A.halfspaces.offsets, A.status
@@ -513,7 +572,7 @@ def check_work(robot: Robot, task: Task, rho_step: float | None = None, reachabl
 
 def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reachable: bool = True,
                workers: int = 2, chunk: int = 8192, progress=None,
-               accel_max: float | None = None) -> EfficiencyMaps:
+               accel_max: float | None = None, fused: bool | None = None) -> EfficiencyMaps:
     """Compute the efficiency-map lines for a task (see module docstring).
 
     Parameters
@@ -530,6 +589,10 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
     accel_max : m/s^2, the active base's acceleration bound (default: the robot's
         ``Base.accel_max``; inf: quasi-static maps). Finite: the AWS is the worst case over base
         accelerations in [-accel_max, accel_max] (``_aws_halfspaces``; twice the AWS work).
+    fused : compute the lines of each batch in one compiled pass (``planners._fused_kernels``;
+        bit-identical) instead of the staged ``_aws_halfspaces`` + ``_lines``. Default (None): fused
+        for 4 cables; True needs 4 cables. Both run in ``workers`` processes (numba threads were no
+        faster on this 2-core machine, and a busy core stalls a static split of the blocks).
 
     Raises PlanSizeError (``check_work``) before allocating anything when the grid is too large.
     """
@@ -557,23 +620,32 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
     x_nu = (float(tgrid.max()) ** -1, float(tgrid.min()) ** -1)
     rws_box, rts_box = np.array(task.rws_box), np.array(task.rts_box)
 
+    if fused is None:
+        fused = robot.n_cables == 4
+    elif fused and robot.n_cables != 4:
+        raise ValueError(f"fused maps need 4 cables, robot {robot.name!r} has {robot.n_cables}: use fused=False")
     job = dict(robot=robot, kk=kk, rr=rr, grid=grid, rho_fixed=rho_fixed, j=j, pose=samples.pose, c=c, e=e,
                v=v, rws_box=rws_box, rts_box=rts_box, x_mu=x_mu, x_nu=x_nu, accel_max=A)
+    if fused:
+        job["fused"] = _fused_constants(robot, samples, rho_fixed, j, A)
     slices = [slice(i, min(i + chunk, len(kk))) for i in range(0, len(kk), chunk)]
     results = []
     global _JOB
     _JOB = job
     try:
+        work = _fused if fused else _work
         if workers > 1 and len(slices) > 1:
+            if fused:
+                _fused(slice(0, 1))              # load (or compile) the kernel once, before the fork
             # fork: the children inherit _JOB, nothing large is pickled on the way in.
             with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as ex:
-                for res in ex.map(_work, slices):
+                for res in ex.map(work, slices):
                     results.append(res)
                     if progress is not None:
                         progress(res[0].stop - res[0].start)
         else:
             for sl in slices:
-                results.append(_work(sl))
+                results.append(work(sl))
                 if progress is not None:
                     progress(sl.stop - sl.start)
     finally:
@@ -581,17 +653,31 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
 
     def assemble(idx: int, power: int, x_range) -> MarginLines:
         L = max(res[idx][0].shape[1] for res in results)
-        a = np.full((K, N, L), np.inf)
+        # Every entry of a is written once (computed runs, their padding, the cells beyond n_comp):
+        # no inf fill first (the largest array of the planner; b's zeros cost nothing until written).
+        a = np.empty((K, N, L))
         b = np.zeros((K, N, L))
         lo = np.full((K, N), np.inf)
         hi = np.full((K, N), -np.inf)
+        n_lines = np.zeros(K, np.int64)
         for sl, *parts in results:
             pa, pb, plo, phi = parts[idx - 1]
-            a[kk[sl], rr[sl], : pa.shape[1]] = pa
-            b[kk[sl], rr[sl], : pb.shape[1]] = pb
-            lo[kk[sl], rr[sl]] = plo
-            hi[kk[sl], rr[sl]] = phi
-        n_lines = np.isfinite(a).sum(-1).max(-1)
+            w = pa.shape[1]
+            # A batch is a few runs of one point k with consecutive cells r: copy slices, not scattered cells.
+            k_sl = kk[sl]
+            cuts = np.concatenate([[0], np.flatnonzero(np.diff(k_sl)) + 1, [len(k_sl)]])
+            counts = np.isfinite(pa).sum(-1)
+            for i0, i1 in zip(cuts[:-1], cuts[1:]):
+                k, r0 = k_sl[i0], rr[sl.start + i0]
+                r1 = r0 + (i1 - i0)
+                a[k, r0:r1, :w] = pa[i0:i1]
+                a[k, r0:r1, w:] = np.inf
+                b[k, r0:r1, :w] = pb[i0:i1]
+                lo[k, r0:r1] = plo[i0:i1]
+                hi[k, r0:r1] = phi[i0:i1]
+                n_lines[k] = max(n_lines[k], int(counts[i0:i1].max(initial=0)))
+        for k in range(K):
+            a[k, n_comp[k]:] = np.inf                # beyond the reach: not computed
         return MarginLines(a, b, lo, hi, power, x_range, n_lines)
 
     return EfficiencyMaps(rho_grid=grid, samples=samples, mu=assemble(1, 2, x_mu), nu=assemble(2, 1, x_nu),

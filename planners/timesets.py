@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from . import _kernels as _k
@@ -127,9 +128,14 @@ def _check_range(lines, T: np.ndarray) -> np.ndarray:
 
 
 def segment_values(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, forward: bool,
-                   start: bool = False) -> np.ndarray:
-    """``segment_values_reference`` computed by the compiled ``planners._kernels.segment_pass``
-    (bit-identical: same operations; cells that no window reaches are skipped)."""
+                   start: bool = False, live: bool = True, need: tuple[int, int] | None = None) -> np.ndarray:
+    """``segment_values_reference`` computed by the compiled ``planners._kernels.segment_pass_live``
+    (bit-identical: same operations; each row's work is limited to the cells its windows reach
+    from its finite values, rows in parallel); ``live=False``: the full pass over every cell
+    (``segment_pass``, the earlier kernel, kept as the benchmark's baseline).
+
+    need : (lo, hi) cells; with ``live``, only values at the last point's cells lo..hi are
+    wanted: the others are -inf or exact (states that cannot reach lo..hi are dropped)."""
     k_all = maps.samples.points_of(seg)
     T = np.asarray(T, float)
     order = k_all if forward else k_all[::-1]
@@ -139,16 +145,23 @@ def segment_values(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, f
         step = order[i] if forward else order[i - 1]   # the window belongs to the later point
         w[i] = window_cells(v * T * dtau[step], maps.rho_step)
     mu, nu = maps.mu, maps.nu
-    return _k.segment_pass(mu.a, mu.b, mu.x_lo, mu.x_hi, mu.n_lines.astype(np.int64),
-                           nu.a, nu.b, nu.x_lo, nu.x_hi, nu.n_lines.astype(np.int64),
-                           maps.n_computed.astype(np.int64), stage_weights(maps).astype(float),
-                           np.ascontiguousarray(order, np.int64), _check_range(mu, T), _check_range(nu, T), w,
-                           bool(forward and start))
+    args = (mu.a, mu.b, mu.x_lo, mu.x_hi, mu.n_lines.astype(np.int64), nu.a, nu.b, nu.x_lo, nu.x_hi,
+            nu.n_lines.astype(np.int64), maps.n_computed.astype(np.int64), stage_weights(maps).astype(float),
+            np.ascontiguousarray(order, np.int64), _check_range(mu, T), _check_range(nu, T), w,
+            bool(forward and start))
+    if not live:
+        return _k.segment_pass(*args)
+    lo, hi = (0, maps.mu.a.shape[1] - 1) if need is None else need
+    return _k.segment_pass_live(*args, int(lo), int(hi), numba.get_num_threads())
 
 
 def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarray | None = None,
-              t2: np.ndarray | None = None) -> TimeSets:
-    """f2 of the best scheme for every (t1, t2) of the task's grid (two-segment tasks)."""
+              t2: np.ndarray | None = None, *, live: bool = True) -> TimeSets:
+    """f2 of the best scheme for every (t1, t2) of the task's grid (two-segment tasks).
+
+    live : the passes and the pair maximum over the live (finite) cell ranges of each row
+        (``segment_values``, ``_kernels.pair_max_live``); False: the full passes (the earlier
+        kernels, the benchmark's baseline). Bit-identical either way."""
     if maps.samples.n_segments != 2:
         raise ValueError(f"time sets need a two-segment task (t1, t2); task {task.name!r} has "
                          f"{maps.samples.n_segments} segments: solve it per time tuple with planners.dp.solve")
@@ -165,12 +178,15 @@ def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarr
         need = (int(ends[0]), int(ends[-1])) if ends.size else (0, -1)
         U2 = segment_values_accel(maps, 1, t2, rho_dot_max, maps.accel_max, forward=False, need=need)
     else:
-        V1 = segment_values(maps, 0, t1, rho_dot_max, forward=True, start=True)
-        U2 = segment_values(maps, 1, t2, rho_dot_max, forward=False)
+        V1 = segment_values(maps, 0, t1, rho_dot_max, forward=True, start=True, live=live)
         wd = int(window_cells(rho_dot_max * task.dwell, maps.rho_step))
+        # pair_max reads U2 (after the dwell window) only where some t1 ends segment 1 feasibly.
+        ends = np.flatnonzero(np.isfinite(V1).any(0))
+        need = (int(ends[0]) - wd, int(ends[-1]) + wd) if ends.size else (0, -1)
+        U2 = segment_values(maps, 1, t2, rho_dot_max, forward=False, live=live, need=need)
         if wd:
             U2 = _k.window_max_rows(U2, np.full(len(t2), wd, np.int64))
-    f2 = _k.pair_max(V1, U2)                           # max_r V1[i, r] + U2[j, r]
+    f2 = (_k.pair_max_live if live else _k.pair_max)(V1, U2)      # max_r V1[i, r] + U2[j, r]
     feasible = np.isfinite(f2)
     transition = np.array([t2[np.argmax(row)] if row.any() else np.nan for row in feasible])
     return TimeSets(t1=t1, t2=t2, f2=f2, feasible=feasible, transition=transition, t_step=task.t_step)

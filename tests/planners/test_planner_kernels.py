@@ -91,6 +91,20 @@ def test_pair_max_equals_numpy():
     assert np.array_equal(K.pair_max(V1, U2), (V1[:, None, :] + U2[None, :, :]).max(-1))
 
 
+def test_pair_max_live_equals_pair_max():
+    """Finite ranges of any shape: scattered -inf, rows all -inf, ranges that do not overlap."""
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        n1, n2, N = rng.integers(1, 8), rng.integers(1, 8), rng.integers(1, 50)
+        V1, U2 = rng.normal(size=(n1, N)), rng.normal(size=(n2, N))
+        for A in (V1, U2):
+            A[rng.random(A.shape) < 0.3] = -np.inf
+            for row in A:
+                lo, hi = np.sort(rng.integers(0, N + 1, 2))
+                row[:lo], row[hi:] = -np.inf, -np.inf
+        assert np.array_equal(K.pair_max_live(V1, U2), K.pair_max(V1, U2))
+
+
 @pytest.fixture(scope="module")
 def reduced():
     """Reduced default problem: 8 points per segment, 0.5 s time grid, exact-window step."""
@@ -107,6 +121,20 @@ def test_segment_passes_equal_numpy_reference(reduced):
         assert np.isfinite(ref).any()
     with pytest.raises(ValueError, match="outside the range"):
         segment_values(maps, 0, np.array([0.01]), V, forward=True)
+
+
+def test_live_segment_pass_equals_the_full_pass(reduced):
+    """Live ranges (and the kept cells ``need``) change no value: bit-identical to ``segment_pass``."""
+    task, maps = reduced
+    N = len(maps.rho_grid)
+    for seg, fw, st in [(0, True, True), (0, True, False), (1, False, False), (1, True, False)]:
+        T = task.time_grid(seg)
+        full = segment_values(maps, seg, T, V, forward=fw, start=st, live=False)
+        assert np.array_equal(segment_values(maps, seg, T, V, forward=fw, start=st), full)
+        for lo, hi in [(0, N - 1), (N // 3, N // 2), (N // 2, N // 2), (1, 0)]:
+            part = segment_values(maps, seg, T, V, forward=fw, start=st, need=(lo, hi))
+            assert np.array_equal(part[:, lo:hi + 1], full[:, lo:hi + 1])
+            assert np.all((part == full) | (part == -np.inf))
 
 
 def test_evaluate_equals_numpy_reference(reduced):

@@ -71,3 +71,15 @@ def test_selection_is_on_the_front(case):
     assert p1.f1 <= p2.f1 <= p3.f1 and p1.f2 <= p2.f2 <= p3.f2
     for s in sel:
         assert ts.feasible[s.i1, s.i2] and ts.f2[s.i1, s.i2] == s.f2
+
+
+@pytest.mark.parametrize("dwell", [0.0, 0.3])
+def test_live_time_sets_equal_the_full_passes(case, dwell):
+    """The live-range passes and pair maximum (``time_sets(live=True)``, the default) give the same
+    f2, feasible set and transition as the full passes, bit for bit (with a dwell window too)."""
+    task, maps, ts = case
+    if dwell:
+        task = task_from_dict({**task.to_dict(), "time": {**task.to_dict()["time"], "dwell": dwell}})
+    live, full = time_sets(maps, task, V), time_sets(maps, task, V, live=False)
+    assert np.array_equal(live.f2, full.f2) and np.array_equal(live.feasible, full.feasible)
+    assert np.array_equal(live.transition, full.transition, equal_nan=True) and live.feasible.any()
