@@ -10,9 +10,11 @@ Problems (default robot, 2 worker processes):
 * large: 100 points per segment at t_step = 0.05 s (h* = 0.101 mm, ~3.7e6 configurations).
   Goal: <= 10 s.
 
-"new" = ``build_maps(fused=True)`` (``planners._fused_kernels``) + ``time_sets(live=True)``; "old" =
-``build_maps(fused=False)`` (``_aws_halfspaces`` + ``_lines``) + ``time_sets(live=False)`` (full
-passes, the earlier kernels). Both must give the same time sets and selected plans (checked here
+"new" = ``build_maps(fused=True)`` (``planners._fused_kernels``, the workers writing into shared
+memory laid out as the maps) + ``time_sets(live=True)`` + ``solve(compiled=True)``
+(``_kernels.window_scheme``); "old" = ``build_maps(fused=False)`` (``_aws_halfspaces`` + ``_lines``,
+results pickled back and assembled) + ``time_sets(live=False)`` (full passes, the earlier kernels) +
+``solve(compiled=False)`` (numpy). Both must give the same time sets and selected plans (checked here
 and in the tests, bit for bit). The load average is printed: on a busy 2-core machine the times
 grow and the two worker processes do not help.
 
@@ -57,7 +59,7 @@ def run(robot, task, new: bool) -> tuple[dict, object, object, list]:
     t["time sets"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     sel = select(ts, front(ts))
-    schemes = [solve(maps, (s.t1, s.t2), v, task.dwell) for s in sel]
+    schemes = [solve(maps, (s.t1, s.t2), v, task.dwell, compiled=new) for s in sel]
     t["front + schemes"] = time.perf_counter() - t0
     t["total"] = sum(t.values())
     t["cpu (this process)"] = time.process_time() - cpu

@@ -139,16 +139,18 @@ def _eliminate_fold(A, b, d, d2, two, pairs, cw, ew, box, la, lb):  # pragma: no
 
 
 @numba.njit(cache=True)
-def _block(n0, nb, out, kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box, rts_box, x_mu, x_nu, accel_max,
+def _block(n0, nb, out, dst, kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box, rts_box, x_mu, x_nu, accel_max,
            exit_local, attach_local, cable_base, base_c, tau_min, tau_max, min_length, singular_tol, aws_pairs,
            speed_max, v_max, ats_pairs, zero_tol, pieces, rtol):  # pragma: no cover - compiled
-    """Configurations n0 .. n0 + nb - 1 of ``map_lines``, written into its outputs ``out``."""
+    """Configurations n0 .. n0 + nb - 1 of ``map_lines``, written into rows dst[n] of its outputs ``out``
+    (the kept lines through scratch rows: a row of ``out`` may be narrower than the slots, its count
+    is recorded all the same; ``map_lines_into`` checks it against the width)."""
     a_mu, b_mu, n_mu, lo_mu, hi_mu, a_nu, b_nu, n_nu, lo_nu, hi_nu = out
     q = exit_local.shape[0]
     p = rho_fixed.shape[0]
     t = _tk.n_base_rows(base_c, True)
-    S_mu = a_mu.shape[1]
-    S_nu = a_nu.shape[1]
+    S_mu = 8 + t + aws_pairs.shape[0]            # the slots (map_lines' widths; out's rows may be narrower)
+    S_nu = 2 * q + 2 + ats_pairs.shape[0]
     m_ats = 2 * q + 2
     worst = not math.isinf(accel_max)
     W = np.empty((nb, 3, q))
@@ -191,6 +193,8 @@ def _block(n0, nb, out, kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box
                 for r_ in range(t):
                     d_lo[i, 4 + r_] = h_lo[i, r_]          # lifted_rows: the base rows' offsets are h
     la, lb, f, edges, s1 = _k.fold_scratch(max(S_mu, S_nu), pieces)
+    sa, sb = np.empty(max(S_mu, S_nu)), np.empty(max(S_mu, S_nu))
+    w_mu, w_nu = a_mu.shape[1], a_nu.shape[1]
     At = np.empty((m_ats, 3))
     bt = np.empty(m_ats)
     dt = np.empty(m_ats)
@@ -203,10 +207,15 @@ def _block(n0, nb, out, kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box
         nl, x_lo, x_hi, bad = _eliminate_fold(A[i], bb[i], d[i], d_lo[i], worst, aws_pairs, c[k], e[k], rws_box,
                                               la, lb)
         bad = bad or singular[i] or degenerate[i]
-        n_mu[n], lo_mu[n], hi_mu[n] = _k.prune_row(la, lb, nl, x_lo, x_hi, bad, x_mu[0], x_mu[1], 2, pieces, rtol,
-                                                   f, edges, s1, a_mu[n], b_mu[n])
+        o = dst[n]
+        cnt, lo_mu[o], hi_mu[o] = _k.prune_row(la, lb, nl, x_lo, x_hi, bad, x_mu[0], x_mu[1], 2, pieces, rtol,
+                                               f, edges, s1, sa, sb)
+        n_mu[o] = cnt
+        for l in range(min(cnt, w_mu)):
+            a_mu[o, l], b_mu[o, l] = sa[l], sb[l]
         # nu only matters where the wrench is feasible at some grid time (maps._work).
-        if not lo_mu[n] <= hi_mu[n]:
+        if not lo_mu[o] <= hi_mu[o]:
+            n_nu[o], lo_nu[o], hi_nu[o] = 0, np.inf, -np.inf
             continue
         for a_ in range(p):
             rho[a_] = rho_fixed[a_]
@@ -214,8 +223,11 @@ def _block(n0, nb, out, kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box
         deg = _ats_rows(Wt, ut, r_np[k], pose[k], rho, exit_local, cable_base, j, speed_max, v_max, min_length,
                         zero_tol, At, bt, dt)
         nl, x_lo, x_hi, bad = _eliminate_fold(At, bt, dt, dt, False, ats_pairs, zero3, v[k], rts_box, la, lb)
-        n_nu[n], lo_nu[n], hi_nu[n] = _k.prune_row(la, lb, nl, x_lo, x_hi, bad or deg, x_nu[0], x_nu[1], 1, pieces,
-                                                   rtol, f, edges, s1, a_nu[n], b_nu[n])
+        cnt, lo_nu[o], hi_nu[o] = _k.prune_row(la, lb, nl, x_lo, x_hi, bad or deg, x_nu[0], x_nu[1], 1, pieces,
+                                               rtol, f, edges, s1, sa, sb)
+        n_nu[o] = cnt
+        for l in range(min(cnt, w_nu)):
+            a_nu[o, l], b_nu[o, l] = sa[l], sb[l]
 
 
 @numba.njit(cache=True)
@@ -243,8 +255,62 @@ def map_lines(kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box, rts_box,
     C = kk.shape[0]
     out = _outputs(C, 8 + _tk.n_base_rows(base_c, True) + aws_pairs.shape[0],
                    2 * exit_local.shape[0] + 2 + ats_pairs.shape[0])
+    dst = np.arange(C)
     for n0 in range(0, C, BLOCK):
-        _block(n0, min(BLOCK, C - n0), out, kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box, rts_box, x_mu,
-               x_nu, accel_max, exit_local, attach_local, cable_base, base_c, tau_min, tau_max, min_length,
+        _block(n0, min(BLOCK, C - n0), out, dst, kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box, rts_box,
+               x_mu, x_nu, accel_max, exit_local, attach_local, cable_base, base_c, tau_min, tau_max, min_length,
                singular_tol, aws_pairs, speed_max, v_max, ats_pairs, zero_tol, pieces, rtol)
     return out
+
+
+@numba.njit(cache=True)
+def map_lines_into(out, N, kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box, rts_box, x_mu, x_nu, accel_max,
+                   exit_local, attach_local, cable_base, base_c, tau_min, tau_max, min_length, singular_tol,
+                   aws_pairs, speed_max, v_max, ats_pairs, zero_tol, pieces, rtol):  # pragma: no cover - compiled
+    """``map_lines`` written straight into the cells' rows of the maps' layout: configuration n goes
+    to row kk[n] N + rr[n] of ``out`` = (a_mu (K N, L_mu), b_mu, count_mu (K N,), lo_mu, hi_mu, and the
+    same for nu), the first min(count, L) kept lines of each row (the slots beyond are left as they
+    are: ``compact_lines`` pads them). Used by ``planners.maps`` with ``out`` in memory shared by the
+    worker processes. Returns the largest counts (mu, nu) of these configurations: beyond L, the
+    caller recomputes another way."""
+    C = kk.shape[0]
+    dst = np.empty(C, np.int64)
+    for n in range(C):
+        dst[n] = kk[n] * N + rr[n]
+    for n0 in range(0, C, BLOCK):
+        _block(n0, min(BLOCK, C - n0), out, dst, kk, rr, grid, rho_fixed, j, pose, r_np, c, e, v, rws_box, rts_box,
+               x_mu, x_nu, accel_max, exit_local, attach_local, cable_base, base_c, tau_min, tau_max, min_length,
+               singular_tol, aws_pairs, speed_max, v_max, ats_pairs, zero_tol, pieces, rtol)
+    m_mu, m_nu = 0, 0
+    for n in range(C):
+        m_mu = max(m_mu, out[2][dst[n]])
+        m_nu = max(m_nu, out[7][dst[n]])
+    return m_mu, m_nu
+
+
+@numba.njit(cache=True)
+def compact_lines(a, b, count, lo, hi, n_comp, N, W, L, n_lines):  # pragma: no cover - compiled
+    """Rows of width W (flat a, b (K N W,)) -> rows of width L <= W in place, as ``build_maps`` assembles
+    them: a cell r < n_comp[k] keeps its count[k N + r] lines, then +inf / 0; a cell beyond the reach is
+    all +inf / 0 with lo +inf, hi -inf. Row i moves from i W to i L <= i W, in increasing i: nothing is
+    overwritten before it is read. n_lines (K,) gets each point's largest count of finite a."""
+    K = n_comp.shape[0]
+    for k in range(K):
+        m = 0
+        for r in range(N):
+            i = k * N + r
+            s, d = i * W, i * L
+            if r < n_comp[k]:
+                cnt = count[i]
+                fin = 0
+                for l in range(cnt):
+                    a[d + l], b[d + l] = a[s + l], b[s + l]
+                    fin += 1 if math.isfinite(a[d + l]) else 0
+                m = max(m, fin)                  # build_maps counts the finite a of each cell
+                for l in range(cnt, L):
+                    a[d + l], b[d + l] = np.inf, 0.0
+            else:
+                for l in range(L):
+                    a[d + l], b[d + l] = np.inf, 0.0
+                lo[i], hi[i] = np.inf, -np.inf
+        n_lines[k] = m

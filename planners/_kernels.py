@@ -844,3 +844,87 @@ def accel_path(g, jm, ca, rest_in, start, JM, back, boff, bslo):  # pragma: no c
         jp = back[boff[p] + (s2 - bslo[p]) * J + j + JM] - JM
         i, j = i - j - jp, jp
     return best, cells, levels, -1, alo, ahi
+
+
+# --------------------------------------------------------------------------- one scheme (window DP)
+
+
+@numba.njit(cache=True, inline="always")
+def _margin(a, b, lo, hi, nl, k, j, x):  # pragma: no cover - compiled
+    """``evaluate_lines`` at one cell (k, j) and one x: min_l (a - b x) if x in [lo, hi] and >= 0, else -inf."""
+    q = np.inf
+    for l in range(nl):
+        q = min(q, a[k, j, l] - b[k, j, l] * x)
+    if x >= lo[k, j] and x <= hi[k, j] and q >= 0:
+        return q
+    return -np.inf
+
+
+@numba.njit(cache=True)
+def window_scheme(a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_nu, nl_nu, n_comp, x_mu, x_nu, weight, w,
+                  start):  # pragma: no cover - compiled
+    """``planners.dp.optimal_path`` on the stage values of ``planners.dp.solve`` (bit-identical):
+    g[k, j] = weight[k] mu[k, j] where nu[k, j] >= 0, else -inf, mu and nu as ``MarginLines.evaluate``
+    gives them at x_mu[k], x_nu[k] (each point's time variables); V_0 = g_0 at cell ``start`` only,
+    V_k = g_k + windowmax(V_{k-1}, w[k]); the path back from the first best cell, ties in a window
+    to the cell nearest the next one (the lower one of two). Returns (best, path (K,), mu, nu (K,)
+    along it); best -inf (path -1, margins nan) when no scheme exists.
+
+    The stage value is evaluated only where it can matter: with weights > 0 (the caller's check)
+    g is finite or -inf, so a cell whose window max is -inf, or beyond the computed cells n_comp[k]
+    (lines +inf, interval empty: g = -inf), has V = -inf whatever g is."""
+    K, N = a_mu.shape[0], a_mu.shape[1]
+    V = np.empty((K, N))
+    path = np.full(K, -1, np.int64)
+    mu_p = np.full(K, np.nan)
+    nu_p = np.full(K, np.nan)
+    wm = 0
+    for k in range(K):
+        wm = max(wm, min(w[k], N))
+    buf_g = np.empty(N + 4 * wm + 2)
+    buf_h = np.empty(N + 4 * wm + 2)
+    buf_p = np.empty(N + 4 * wm + 2)
+    for k in range(K):
+        wk, xm, xn, nm, nn = weight[k], x_mu[k], x_nu[k], nl_mu[k], nl_nu[k]
+        if k == 0:
+            for j in range(N):
+                V[0, j] = 0.0 if j == start else -np.inf
+        else:
+            _window_max_row(V[k - 1], min(w[k], N), V[k], buf_g, buf_h, buf_p)
+        live = False
+        nc = min(n_comp[k], N)
+        for j in range(nc):
+            if V[k, j] > -np.inf:
+                mu = _margin(a_mu, b_mu, lo_mu, hi_mu, nm, k, j, xm)
+                g = -np.inf
+                if mu > -np.inf:
+                    nu = _margin(a_nu, b_nu, lo_nu, hi_nu, nn, k, j, xn)
+                    g = wk * mu if nu >= 0 else -np.inf
+                V[k, j] = g if k == 0 else g + V[k, j]
+                live = live or V[k, j] > -np.inf
+        for j in range(nc, N):
+            V[k, j] = -np.inf
+        if not live:                             # no scheme reaches point k: none exists
+            return -np.inf, path, mu_p, nu_p
+    best, r = V[K - 1, 0], 0
+    for j in range(1, N):
+        if V[K - 1, j] > best:
+            best, r = V[K - 1, j], j
+    if not best > -np.inf or not best < np.inf:
+        return -np.inf, path, mu_p, nu_p
+    path[K - 1] = r
+    for k in range(K - 1, 0, -1):
+        r = path[k]
+        lo, hi = max(0, r - w[k]), min(N, r + w[k] + 1)
+        m = V[k - 1, lo]
+        for j in range(lo + 1, hi):
+            m = max(m, V[k - 1, j])
+        c, dist = -1, N + 1
+        for j in range(lo, hi):
+            if V[k - 1, j] == m and abs(j - r) < dist:
+                c, dist = j, abs(j - r)
+        path[k - 1] = c
+    for k in range(K):
+        mu_p[k] = _margin(a_mu, b_mu, lo_mu, hi_mu, nl_mu[k], k, path[k], x_mu[k])
+        nu_p[k] = _margin(a_nu, b_nu, lo_nu, hi_nu, nl_nu[k], k, path[k], x_nu[k])
+    return best, path, mu_p, nu_p

@@ -199,8 +199,13 @@ def diagnose(maps: EfficiencyMaps, mu: np.ndarray, nu: np.ndarray, w: np.ndarray
     return ""
 
 
-def solve(maps: EfficiencyMaps, times, rho_dot_max: float, dwell: float = 0.0) -> Scheme:
+def solve(maps: EfficiencyMaps, times, rho_dot_max: float, dwell: float = 0.0, *, compiled: bool = True) -> Scheme:
     """Optimal scheme beta for segment times ``times`` (n_seg,) s (see module docstring).
+
+    compiled : the stage values, the DP and the path back in one compiled pass
+        (``planners._kernels.window_scheme``, bit-identical: no [K, N] margin arrays); the margins
+        are evaluated on the whole grid (``EfficiencyMaps.at``) only to say why no scheme exists.
+        False: ``EfficiencyMaps.at`` + ``optimal_path`` (numpy, the definition).
 
     Maps built for a finite acceleration bound (``EfficiencyMaps.accel_max``) are solved by the
     (rho, rho_dot) DP of ``planners.accel`` instead."""
@@ -208,8 +213,28 @@ def solve(maps: EfficiencyMaps, times, rho_dot_max: float, dwell: float = 0.0) -
         from .accel import solve_accel  # accel builds on this module: imported on use
         return solve_accel(maps, times, rho_dot_max, maps.accel_max, dwell)
     times = tuple(float(t) for t in times)
+    weight = stage_weights(maps)
+    if compiled and np.all(weight > 0):          # window_scheme skips cells on g being finite or -inf
+        from . import _kernels as _k
+
+        s = maps.samples
+        T = np.asarray(times, float)
+        # x per segment as MarginLines.evaluate takes it (with its range check), then per point.
+        x_mu = np.concatenate([maps.mu._x_checked(T[i : i + 1]) for i in range(s.n_segments)])[s.segment]
+        x_nu = np.concatenate([maps.nu._x_checked(T[i : i + 1]) for i in range(s.n_segments)])[s.segment]
+        w = step_cells(maps, times, rho_dot_max, dwell)
+        mu_l, nu_l = maps.mu, maps.nu
+        f2, idx, mu_p, nu_p = _k.window_scheme(
+            mu_l.a, mu_l.b, mu_l.x_lo, mu_l.x_hi, mu_l.n_lines.astype(np.int64), nu_l.a, nu_l.b, nu_l.x_lo, nu_l.x_hi,
+            nu_l.n_lines.astype(np.int64), maps.n_computed.astype(np.int64), np.ascontiguousarray(x_mu),
+            np.ascontiguousarray(x_nu), np.ascontiguousarray(weight, float), np.ascontiguousarray(w, np.int64), 0)
+        if np.isfinite(f2):
+            return Scheme(times, True, float(f2), idx.astype(int), maps.rho_grid[idx], mu_p, nu_p)
+        mu, nu = maps.at(times)
+        nan = np.full(len(idx), np.nan)
+        return Scheme(times, False, -np.inf, np.full(len(idx), -1), nan, nan, nan.copy(), diagnose(maps, mu, nu, w))
     mu, nu = maps.at(times)
-    g = np.where(nu >= 0, stage_weights(maps)[:, None] * mu, -np.inf)
+    g = np.where(nu >= 0, weight[:, None] * mu, -np.inf)
     w = step_cells(maps, times, rho_dot_max, dwell)
     f2, idx = optimal_path(g, w, start=0)
     K = len(idx)

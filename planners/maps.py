@@ -29,7 +29,11 @@ Fused path (4 cables, the default there): ``_fused`` computes a batch's AWS and 
 and folds them into lines in one compiled pass (``planners._fused_kernels.map_lines``: the same
 kernels on block-sized scratch, no (C, 156, 3) arrays), bit-identical to the staged
 ``_aws_halfspaces`` + ``_lines`` of ``_work`` (tests/planners/test_fused_maps.py), about twice as
-fast. Other cable counts always take the staged path.
+fast. Other cable counts always take the staged path. The fused workers write each
+configuration's lines straight into the maps' layout in memory shared with the parent
+(``build_maps(shared=...)``, ``_fused_kernels.map_lines_into`` and ``compact_lines``): nothing is
+pickled back or assembled serially (bit-identical to the batches' assembly,
+tests/planners/test_shared_maps_and_scheme.py).
 
 Base acceleration: with a finite ``accel_max`` A on the active base the AWS is taken at the
 worst base acceleration in [-A, A] (``_aws_halfspaces``: the d'Alembert force -m_b a_b at the
@@ -45,6 +49,7 @@ whole number of cells) unless the task or the caller gives a step.
 from __future__ import annotations
 
 import math
+import mmap
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -65,6 +70,10 @@ from .trajectory import PathSamples, path_samples
 PRUNE_RTOL = 1e-9
 #: Pieces of the time range tested separately when pruning (more pieces: fewer lines kept).
 PRUNE_PIECES = 16
+#: Line slots per map cell of the shared layout the fused workers write into (``build_maps``): the
+#: shipped robots keep at most 7 mu and 3 nu lines; a cell keeping more makes ``build_maps``
+#: recompute the maps by batches (same results, slower).
+SHARED_LINES_MU, SHARED_LINES_NU = 12, 8
 
 
 @dataclass(frozen=True)
@@ -256,6 +265,93 @@ def _fused(sl: slice):
         return a[:, :L].copy(), b[:, :L].copy(), lo, hi
 
     return sl, trim(*out[:5]), trim(*out[5:])
+
+
+def _fused_shared(sl: slice):
+    """``_fused`` writing straight into the job's shared map layout (``_fused_kernels.map_lines_into``);
+    returns (sl, largest mu count, largest nu count)."""
+    from . import _fused_kernels
+
+    J = _JOB
+    r_np, exit_local, attach_local, cable_base, base_c, tau_min, tau_max, min_length, singular_tol, aws_pairs, \
+        speed_max, v_max, ats_pairs, zero_tol = J["fused"]
+    m_mu, m_nu = _fused_kernels.map_lines_into(
+        J["out"], int(J["N"]), np.ascontiguousarray(J["kk"][sl], np.int64), np.ascontiguousarray(J["rr"][sl], np.int64),
+        J["grid"], np.ascontiguousarray(J["rho_fixed"], float), int(J["j"]), np.ascontiguousarray(J["pose"], float),
+        r_np, np.ascontiguousarray(J["c"], float), np.ascontiguousarray(J["e"], float),
+        np.ascontiguousarray(J["v"], float), np.ascontiguousarray(J["rws_box"], float),
+        np.ascontiguousarray(J["rts_box"], float), np.array(J["x_mu"]), np.array(J["x_nu"]), float(J["accel_max"]),
+        exit_local, attach_local, cable_base, base_c, tau_min, tau_max, min_length, singular_tol, aws_pairs,
+        speed_max, v_max, ats_pairs, zero_tol, PRUNE_PIECES, PRUNE_RTOL)
+    return sl, int(m_mu), int(m_nu)
+
+
+def _shared_array(n: int, dtype, shared: bool) -> np.ndarray:
+    """(n,) uninitialised; ``shared``: in an anonymous shared mapping that forked workers write into."""
+    if not shared:
+        return np.empty(n, dtype)
+    mm = mmap.mmap(-1, max(8 * n, 8), flags=mmap.MAP_SHARED)
+    return np.frombuffer(mm, dtype, count=n)
+
+
+def _release_tail(x: np.ndarray, n_keep: int) -> None:
+    """Give back the pages of a shared mapping beyond its first n_keep entries (no-op otherwise)."""
+    mm = x
+    while isinstance(mm, np.ndarray):
+        mm = mm.base
+    if isinstance(mm, memoryview):               # np.frombuffer keeps a view of the mapping
+        mm = mm.obj
+    if not isinstance(mm, mmap.mmap) or not hasattr(mmap, "MADV_REMOVE"):
+        return
+    start = -(-n_keep * x.itemsize // mmap.PAGESIZE) * mmap.PAGESIZE
+    if start < len(mm):
+        try:
+            mm.madvise(mmap.MADV_REMOVE, start, len(mm) - start)
+        except OSError:                          # not supported here: the pages stay, nothing else changes
+            pass
+
+
+def _shared_layout(K: int, N: int, shared: bool) -> tuple:
+    """The outputs of ``_fused_kernels.map_lines_into`` for K x N cells (flat), shared when asked."""
+    C = K * N
+    out = []
+    for L in (SHARED_LINES_MU, SHARED_LINES_NU):
+        out += [_shared_array(C * L, float, shared).reshape(C, L), _shared_array(C * L, float, shared).reshape(C, L),
+                _shared_array(C, np.int64, shared), _shared_array(C, float, shared), _shared_array(C, float, shared)]
+    return tuple(out)
+
+
+def _compacted(out: tuple, L: int, W: int, n_comp: np.ndarray, K: int, N: int, power: int,
+               x_range) -> MarginLines:
+    """MarginLines of a shared layout (a, b (K N, W), count, lo, hi), compacted in place to width L."""
+    from . import _fused_kernels
+
+    a, b, count, lo, hi = out
+    fa, fb = a.reshape(-1), b.reshape(-1)
+    n_lines = np.zeros(K, np.int64)
+    _fused_kernels.compact_lines(fa, fb, count, lo, hi, n_comp.astype(np.int64), N, W, L, n_lines)
+    _release_tail(fa, K * N * L), _release_tail(fb, K * N * L)
+    return MarginLines(fa[:K * N * L].reshape(K, N, L), fb[:K * N * L].reshape(K, N, L), lo.reshape(K, N),
+                       hi.reshape(K, N), power, x_range, n_lines)
+
+
+def _run_batches(work, slices, workers: int, progress, fused: bool) -> list:
+    """work(sl) for every batch, in ``workers`` forked processes (the children inherit _JOB)."""
+    results = []
+    if workers > 1 and len(slices) > 1:
+        if fused:
+            work(slice(0, 1))                    # load (or compile) the kernel once, before the fork
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as ex:
+            for res in ex.map(work, slices):
+                results.append(res)
+                if progress is not None:
+                    progress(res[0].stop - res[0].start)
+    else:
+        for sl in slices:
+            results.append(work(sl))
+            if progress is not None:
+                progress(sl.stop - sl.start)
+    return results
 
 
 def _work(sl: slice):
@@ -572,7 +668,8 @@ def check_work(robot: Robot, task: Task, rho_step: float | None = None, reachabl
 
 def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reachable: bool = True,
                workers: int = 2, chunk: int = 8192, progress=None,
-               accel_max: float | None = None, fused: bool | None = None) -> EfficiencyMaps:
+               accel_max: float | None = None, fused: bool | None = None,
+               shared: bool | None = None) -> EfficiencyMaps:
     """Compute the efficiency-map lines for a task (see module docstring).
 
     Parameters
@@ -593,6 +690,12 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
         bit-identical) instead of the staged ``_aws_halfspaces`` + ``_lines``. Default (None): fused
         for 4 cables; True needs 4 cables. Both run in ``workers`` processes (numba threads were no
         faster on this 2-core machine, and a busy core stalls a static split of the blocks).
+    shared : with ``fused``, the workers write each configuration's lines straight into the maps'
+        [K, N, L] layout, in memory shared with this process (an anonymous mapping inherited by the
+        forked workers; rows of SHARED_LINES_MU / SHARED_LINES_NU slots, compacted in place to the
+        width L once it is known: ``_fused_kernels.compact_lines``), so nothing is pickled back or
+        assembled here. Default (None): as ``fused``. Bit-identical to the batches' assembly (False);
+        a cell keeping more lines than the slots falls back to it.
 
     Raises PlanSizeError (``check_work``) before allocating anything when the grid is too large.
     """
@@ -629,25 +732,31 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
     if fused:
         job["fused"] = _fused_constants(robot, samples, rho_fixed, j, A)
     slices = [slice(i, min(i + chunk, len(kk))) for i in range(0, len(kk), chunk)]
-    results = []
+    if shared is None:
+        shared = fused
+    elif shared and not fused:
+        raise ValueError("shared=True needs the fused maps (fused=True, 4 cables)")
     global _JOB
+    if shared:
+        out = _shared_layout(K, N, workers > 1 and len(slices) > 1)
+        job.update(out=out, N=N)
+        _JOB = job
+        try:
+            results = _run_batches(_fused_shared, slices, workers, progress, True)
+        finally:
+            _JOB = None
+        m_mu = max((r[1] for r in results), default=0)
+        m_nu = max((r[2] for r in results), default=0)
+        if m_mu <= SHARED_LINES_MU and m_nu <= SHARED_LINES_NU:
+            mu = _compacted(out[:5], max(m_mu, 1), SHARED_LINES_MU, n_comp, K, N, 2, x_mu)
+            nu = _compacted(out[5:], max(m_nu, 1), SHARED_LINES_NU, n_comp, K, N, 1, x_nu)
+            return EfficiencyMaps(rho_grid=grid, samples=samples, mu=mu, nu=nu, n_computed=n_comp, active=j,
+                                  rho_fixed=rho_fixed, n_configurations=len(kk), step=h, accel_max=A)
+        del out, results                         # a cell keeps more lines than the layout holds: by batches
+        job.pop("out"), job.pop("N")
     _JOB = job
     try:
-        work = _fused if fused else _work
-        if workers > 1 and len(slices) > 1:
-            if fused:
-                _fused(slice(0, 1))              # load (or compile) the kernel once, before the fork
-            # fork: the children inherit _JOB, nothing large is pickled on the way in.
-            with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as ex:
-                for res in ex.map(work, slices):
-                    results.append(res)
-                    if progress is not None:
-                        progress(res[0].stop - res[0].start)
-        else:
-            for sl in slices:
-                results.append(work(sl))
-                if progress is not None:
-                    progress(sl.stop - sl.start)
+        results = _run_batches(_fused if fused else _work, slices, workers, progress, fused)
     finally:
         _JOB = None
 

@@ -33,6 +33,14 @@ from .dp import stage_weights, window_cells, window_max
 from .maps import EfficiencyMaps
 from .task import Task
 
+#: Row groups of the live passes (``_kernels.segment_pass_live``), handed to the threads one at a
+#: time: on a shared machine a thread whose core is busy takes fewer groups instead of holding up
+#: the pass (measured on the large problem under load ~3.5 on 2 cores: 3.8-4.0 s vs 5.5-5.8 s with
+#: one static group per thread). Rows of pair_max_live per hand-out likewise. Results do not depend
+#: on either: every row is computed alone.
+LIVE_GROUPS = 16
+PAIR_ROWS = 8
+
 
 @dataclass(frozen=True)
 class TimeSets:
@@ -131,7 +139,7 @@ def segment_values(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, f
                    start: bool = False, live: bool = True, need: tuple[int, int] | None = None) -> np.ndarray:
     """``segment_values_reference`` computed by the compiled ``planners._kernels.segment_pass_live``
     (bit-identical: same operations; each row's work is limited to the cells its windows reach
-    from its finite values, rows in parallel); ``live=False``: the full pass over every cell
+    from its finite values, rows in parallel, LIVE_GROUPS groups handed out dynamically); ``live=False``: the full pass over every cell
     (``segment_pass``, the earlier kernel, kept as the benchmark's baseline).
 
     need : (lo, hi) cells; with ``live``, only values at the last point's cells lo..hi are
@@ -152,7 +160,9 @@ def segment_values(maps: EfficiencyMaps, seg: int, T: np.ndarray, v: float, *, f
     if not live:
         return _k.segment_pass(*args)
     lo, hi = (0, maps.mu.a.shape[1] - 1) if need is None else need
-    return _k.segment_pass_live(*args, int(lo), int(hi), numba.get_num_threads())
+    with numba.parallel_chunksize(1):            # groups handed out one at a time (a busy core takes fewer)
+        return _k.segment_pass_live(*args, int(lo), int(hi),
+                                    max(numba.get_num_threads(), LIVE_GROUPS))
 
 
 def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarray | None = None,
@@ -186,7 +196,11 @@ def time_sets(maps: EfficiencyMaps, task: Task, rho_dot_max: float, t1: np.ndarr
         U2 = segment_values(maps, 1, t2, rho_dot_max, forward=False, live=live, need=need)
         if wd:
             U2 = _k.window_max_rows(U2, np.full(len(t2), wd, np.int64))
-    f2 = (_k.pair_max_live if live else _k.pair_max)(V1, U2)      # max_r V1[i, r] + U2[j, r]
+    if live:
+        with numba.parallel_chunksize(PAIR_ROWS):
+            f2 = _k.pair_max_live(V1, U2)                         # max_r V1[i, r] + U2[j, r]
+    else:
+        f2 = _k.pair_max(V1, U2)
     feasible = np.isfinite(f2)
     transition = np.array([t2[np.argmax(row)] if row.any() else np.nan for row in feasible])
     return TimeSets(t1=t1, t2=t2, f2=f2, feasible=feasible, transition=transition, t_step=task.t_step)
