@@ -327,8 +327,8 @@ def _quick_notice(task_file: str | None) -> None:
                 "--quick out to plan on the task's own", rho, task.t_step, QUICK_RHO_STEP, QUICK_T_STEP)
 
 
-def _warm_up(a, layers=("analytic", "control", "planner")) -> None:
-    """compiled.warm_up, its bar hidden under -q, its time said under -v."""
+def _warm_up(a, layers) -> None:
+    """compiled.warm_up of the layers the command runs, its bar hidden under -q, its time said under -v."""
     t0 = time.perf_counter()
     done = warm_up(layers, progress=not a.quiet)
     if done:
@@ -356,7 +356,7 @@ def cmd_plan(a) -> int:
              task.robot or "planar_fastkit (default)", a.out)
     if a.quick:
         _quick_notice(a.task)
-    _warm_up(a)
+    _warm_up(a, ("analytic", "planner"))
     argv = (["--out", a.out] + (["--quick"] if a.quick else []) + (["--task", a.task] if a.task else [])
             + (["--robot", a.robot] if a.robot is not None else [])
             + ([] if a.convergence else ["--no-convergence"]) + (["--quiet"] if a.quiet else []))
@@ -589,7 +589,8 @@ def cmd_validate(a) -> int:
         out = out.resolve()                          # the workers elsewhere need not share this cwd
     from mcdpr_sim.validation import run_campaign
 
-    _warm_up(a)                     # before the workers start: they load the compiled cache
+    # before the workers start: they load the compiled cache (trajectory cases: the planner's too)
+    _warm_up(a, ("analytic", "control", "planner", "validation"))
     LOG.info("validate: %s campaign, output under %s", "quick" if a.quick else "full", out)
     where = {k: v for k, v in (("scheduler", a.scheduler), ("shard", shard)) if v is not None}
     t0 = time.perf_counter()
@@ -655,7 +656,7 @@ def cmd_paper(a) -> int:
     out = _output_folder(a.out, "--out")
     from mcdpr_sim.paper import run_paper
 
-    _warm_up(a)
+    _warm_up(a, ("analytic", "control", "planner") + (() if a.no_validate else ("validation",)))
     run_paper(out, quick=a.quick, render=not a.no_render, validate=not a.no_validate, progress=not a.quiet)
     return 0
 
