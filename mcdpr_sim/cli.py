@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from mcdpr_sim import __version__, jsonio
-from mcdpr_sim.compiled import warm_up
+from mcdpr_sim.compiled import WarmUpError, warm_up
 from mcdpr_sim.render.gl import check_requested_backend
 from mcdpr_sim.robot import resolve_robot
 from mcdpr_sim.robot.errors import InputError
@@ -330,7 +330,15 @@ def _quick_notice(task_file: str | None) -> None:
 def _warm_up(a, layers) -> None:
     """compiled.warm_up of the layers the command runs, its bar hidden under -q, its time said under -v."""
     t0 = time.perf_counter()
-    done = warm_up(layers, progress=not a.quiet)
+    try:
+        done = warm_up(layers, progress=not a.quiet)
+    except WarmUpError as exc:             # one line; the workers' logs under -v
+        LOG.debug("%s", exc.log)
+        print(f"mcdpr: error: {exc} (-v shows the workers' logs)", file=sys.stderr)
+        raise SystemExit(1) from None
+    except KeyboardInterrupt:              # what was compiled is cached: the next run goes on from there
+        print("mcdpr: interrupted while compiling the numba kernels (what was compiled is cached)", file=sys.stderr)
+        raise SystemExit(130) from None
     if done:
         LOG.info("compiled the numba kernels (%s) in %.1f s", ", ".join(done), time.perf_counter() - t0)
 

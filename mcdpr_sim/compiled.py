@@ -16,10 +16,12 @@ cache on first use, as a later run does.
 Each command warms the layers it runs (``mcdpr plan``: analytic and planner; ``mcdpr simulate``:
 analytic and control; ``mcdpr paper`` and ``mcdpr validate``: all four). A layer counts as cached
 when the kernels its warm-up compiled last time (listed in a small file beside numba's cache of
-each module, dropped with it when the source changes) are all in numba's cache; with no such list
+each module, ignored once the source changes) are all in numba's cache; with no such list
 (a fresh clone, a changed source), every kernel of its modules counts. A kernel no warm-up calls
-(a reference, another robot's path) is compiled on its first call, as numba does, and never makes
-each run warm up again. To add a kernel module: list it under its layer in ``KERNEL_MODULES`` and
+(a reference, another robot's path: ``mcdpr plan`` / ``simulate`` of a robot with other than 4
+cables or two active bases, outside a campaign) is compiled on its first call, as numba does
+(the planner's map workers find it compiled before they fork), and never makes each run warm up
+again. To add a kernel module: list it under its layer in ``KERNEL_MODULES`` and
 have that layer's warm-up (``WARM_UPS``) call its kernels (``tests/test_compiled.py`` checks each
 module has kernels warmed).
 """
@@ -206,7 +208,8 @@ def _warm_validation() -> None:
         if group not in done and "skipped" not in run_static_case(case):   # skipped: no simulation, the next one
             done.add(group)
     robot = robot_named("six_cables")
-    worst_case_halfspaces(robot, np.stack([robot.default_rho()] * 2), np.array([[1.0, 1.0, 0.0]] * 2), 0, math.inf)
+    worst_case_halfspaces(robot, np.stack([robot.default_rho()] * 2), np.array([[1.0, 1.0, 0.0]] * 2),
+                          robot.active_base, math.inf)
 
 
 WARM_UPS = {"analytic": _warm_analytic, "control": _warm_control, "planner": _warm_planner,
@@ -291,7 +294,11 @@ def _worker_main(argv: list[str]) -> int:
     import sys
 
     _serialise_cache_io(_lock_path("numba-cache"))
-    reply = os.fdopen(os.dup(sys.stdout.fileno()), "w")
+    # The replies keep a copy of the pipe; file descriptor 1 itself goes to stderr, so that output
+    # at C level (MuJoCo's warnings) cannot be read as a reply.
+    reply = os.fdopen(os.dup(1), "w")
+    sys.stdout.flush()
+    os.dup2(2, 1)
     sys.stdout = sys.stderr
     for line in sys.stdin:
         _warm_layer(line.strip())
@@ -347,7 +354,7 @@ def _warm_parallel(todo: list[str], jobs: int, bar) -> None:
                     sel.unregister(proc.stdout)      # its output ended: done, or the warm-up raised
                     if proc.wait() or proc.current is not None:
                         proc.log.seek(0)
-                        failed.append(f"{proc.current} (exit {proc.returncode}): {proc.log.read()[-2000:].strip()}")
+                        failed.append((proc.current, proc.returncode, proc.log.read()[-2000:].strip()))
         finally:
             for proc in workers:           # Ctrl-C or an error here: the workers end with this process
                 if proc.poll() is None:
@@ -357,11 +364,23 @@ def _warm_parallel(todo: list[str], jobs: int, bar) -> None:
                     if not f.closed:
                         f.close()
     if failed:
-        raise RuntimeError("compiling the numba kernels failed in a worker process: " + "; ".join(failed))
+        raise WarmUpError(failed)
+
+
+class WarmUpError(RuntimeError):
+    """A warm-up worker failed: ``failures`` [(layer, exit status, the end of its log)]; the message is
+    one line (each layer and its log's last line), ``log`` the ends of the logs."""
+
+    def __init__(self, failures: list):
+        self.failures = failures
+        self.log = "\n\n".join(f"[{layer}]\n{text}" for layer, _, text in failures)
+        last = [(text.splitlines() or ["no output"])[-1] for _, _, text in failures]
+        super().__init__("compiling the numba kernels failed in a worker process: " + "; ".join(
+            f"{layer} (exit {rc}): {line}" for (layer, rc, _), line in zip(failures, last)))
 
 
 def _todo(layers) -> list[str]:
-    return sorted((layer for layer in uncached_layers() if layer in layers),
+    return sorted(uncached_layers(layers),
                   key=lambda layer: ORDER.index(layer) if layer in ORDER else len(ORDER))
 
 

@@ -15,12 +15,14 @@ Exactness: the fast (Fourier-Motzkin) half-spaces give mu exactly where mu >= 0
 and its exact sign elsewhere (``mcdpr_sim.analytic.aws``), which is all the planner
 uses: the feasible x interval [x_lo, x_hi] (all lines >= 0) is exact, and inside
 it the minimum over the lines is the exact margin. Outside it a map value is -inf.
+Other cable counts (5 to 8): the exact AWS facets by hyperplane shifting
+(``analytic.aws_any.worst_case_halfspaces``), so the same holds.
 
 Pruning (exact): the x range of the time grid, clipped to the feasible interval,
 is cut into pieces [u0, u1]; on a piece the lower envelope E(x) <= U :=
 min_l max(f_l(u0), f_l(u1)), so a line whose minimum over the piece exceeds U is
 never the minimum there. Lines dropped on every piece are dropped; typically a
-few of the ~32 AWS half-spaces survive. The survivors then pass an exact envelope
+few of the ~32 AWS half-spaces (4 cables) survive. The survivors then pass an exact envelope
 test (``_on_envelope``). ``lines_reference`` is the numpy definition of the fold and
 both stages; ``_lines`` runs the compiled ``planners._kernels.fold_lines``
 (bit-identical, tested), and ``MarginLines.evaluate`` the compiled evaluation.
@@ -290,7 +292,7 @@ def _shared_array(n: int, dtype, shared: bool) -> np.ndarray:
     """(n,) uninitialised; ``shared``: in an anonymous shared mapping that forked workers write into."""
     if not shared:
         return np.empty(n, dtype)
-    mm = mmap.mmap(-1, max(8 * n, 8), flags=mmap.MAP_SHARED)
+    mm = mmap.mmap(-1, max(np.dtype(dtype).itemsize * n, 8), flags=mmap.MAP_SHARED)
     return np.frombuffer(mm, dtype, count=n)
 
 
@@ -335,12 +337,13 @@ def _compacted(out: tuple, L: int, W: int, n_comp: np.ndarray, K: int, N: int, p
                        hi.reshape(K, N), power, x_range, n_lines)
 
 
-def _run_batches(work, slices, workers: int, progress, fused: bool) -> list:
+def _run_batches(work, slices, workers: int, progress) -> list:
     """work(sl) for every batch, in ``workers`` forked processes (the children inherit _JOB)."""
     results = []
-    if workers > 1 and len(slices) > 1:
-        if fused:
-            work(slice(0, 1))                    # load (or compile) the kernel once, before the fork
+    if workers > 1 and len(slices) > 1 and "fork" in mp.get_all_start_methods():
+        # Load (or compile, and cache) the kernels once, before the fork: the children then load
+        # them, rather than each compiling and writing numba's cache at once.
+        work(slice(0, 1))
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as ex:
             for res in ex.map(work, slices):
                 results.append(res)
@@ -742,7 +745,7 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
         job.update(out=out, N=N)
         _JOB = job
         try:
-            results = _run_batches(_fused_shared, slices, workers, progress, True)
+            results = _run_batches(_fused_shared, slices, workers, progress)
         finally:
             _JOB = None
         m_mu = max((r[1] for r in results), default=0)
@@ -756,7 +759,7 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
         job.pop("out"), job.pop("N")
     _JOB = job
     try:
-        results = _run_batches(_fused if fused else _work, slices, workers, progress, fused)
+        results = _run_batches(_fused if fused else _work, slices, workers, progress)
     finally:
         _JOB = None
 

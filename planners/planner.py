@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mcdpr_sim.robot import Robot
-from mcdpr_sim.robot.description import MAX_CABLES, PLANNER_CABLES, require_supported
+from mcdpr_sim.robot.description import MAX_CABLES, MIN_CABLES, require_supported
 from mcdpr_sim.robot.errors import InputError
 
 from .dp import Scheme, solve
@@ -101,7 +101,7 @@ def check_plannable(robot: Robot, task: Task, *, rho_step: float | None = None) 
     path stays in the workspace (``check_workspace``).
     """
     # Any cable count the analysis takes: the maps of q != 4 use the exact facets of ``analytic.aws_any``.
-    require_supported(robot, "the planner", (PLANNER_CABLES, MAX_CABLES))
+    require_supported(robot, "the planner", (MIN_CABLES, MAX_CABLES))
     if robot.active_base is None:
         src = f"{robot.source}: " if robot.source else ""
         raise PlanningError(f"{src}robot {robot.name!r} has no active base: nothing to plan (all bases passive); "

@@ -104,3 +104,24 @@ def analytic_tipping_time(robot: Robot, rho, pose, ramp, tau_ref) -> float:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if m_left(mid) <= 0 else (lo, mid)
     return hi
+
+
+def reduced_task(points=12, t_step=0.25, rho_step=0.004):
+    """The paper task on a coarser grid (maps' equality tests: it does not depend on the grid size)."""
+    import dataclasses
+
+    from planners.task import default_task
+
+    task = default_task()
+    return dataclasses.replace(task, segments=tuple(dataclasses.replace(s, n_points=points) for s in task.segments),
+                               t_step=t_step, rho_step=rho_step)
+
+
+def assert_same_maps(a, b):
+    """Two EfficiencyMaps equal bit for bit (lines, dtypes, feasible intervals, computed cells)."""
+    for which in ("mu", "nu"):
+        for f in ("a", "b", "x_lo", "x_hi", "n_lines"):
+            x, y = getattr(getattr(a, which), f), getattr(getattr(b, which), f)
+            assert x.shape == y.shape and x.dtype == y.dtype and np.array_equal(x, y), (which, f)
+        assert getattr(a, which).x_range == getattr(b, which).x_range
+    assert np.array_equal(a.n_computed, b.n_computed) and a.n_configurations == b.n_configurations

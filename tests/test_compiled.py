@@ -37,5 +37,20 @@ def test_a_failing_worker_names_its_layer_and_its_error():
 
     from mcdpr_sim import compiled
 
-    with pytest.raises(RuntimeError, match=r"(?s)no_such_layer \(exit 1\):.*KeyError: 'no_such_layer'"):
+    with pytest.raises(compiled.WarmUpError, match=r"^[^\n]*no_such_layer \(exit 1\): KeyError: 'no_such_layer'$") as e:
         compiled._warm_parallel(["no_such_layer", "no_such_layer"], 2, tqdm(disable=True))
+    assert "Traceback" in e.value.log                     # the whole end of the log, for -v
+
+
+def test_cli_says_a_failed_or_interrupted_warm_up_in_one_line(monkeypatch, capsys):
+    from mcdpr_sim import cli, compiled
+
+    for exc, rc, needle in ((compiled.WarmUpError([("planner", 1, "Traceback ...\nMemoryError")]), 1,
+                             "planner (exit 1): MemoryError"), (KeyboardInterrupt(), 130, "interrupted")):
+        def boom(*_a, exc=exc, **_k):
+            raise exc
+        monkeypatch.setattr(cli, "warm_up", boom)
+        with pytest.raises(SystemExit) as e:
+            cli._warm_up(type("A", (), {"quiet": True})(), ("planner",))
+        err = capsys.readouterr().err
+        assert e.value.code == rc and needle in err and len(err.strip().splitlines()) == 1, err

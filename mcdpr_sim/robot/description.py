@@ -51,9 +51,9 @@ MAX_FRICTION = 10.0        # Coulomb coefficient of a base's feet on the ground 
 MAX_ACCEL = 1e3            # base acceleration bound (m/s^2)
 MAX_GRAVITY = 100.0        # gravity (m/s^2): ten times the Earth's
 MAX_WINCH_VALUE = 1e9      # any winch number (SI): a 100 mm steel rope's EA is ~1e9 N; the rest is far smaller
-#: Cables that every command needs today: the fast AWS (``analytic.aws``), the closed-form tension
-#: distribution and the planner's base scheme rely on exactly one degree of redundancy.
-PLANNER_CABLES = 4         # the two-base planner: one degree of redundancy per active base
+#: Cables of the two-base planner (``planners.two_bases``): one degree of redundancy per active base.
+#: With 4 cables the analysis and the distribution take their closed forms (``analytic.aws``).
+PLANNER_CABLES = 4
 MIN_CABLES, MAX_CABLES, MAX_CABLES_PER_BASE = 4, 8, 4   # the analysis, simulator, validation (require_supported)
 
 
@@ -473,7 +473,7 @@ def robot_from_dict(data: dict, source: str = "") -> Robot:
     Accepts any number of cables (>= 3) and bases, any of them active (two active bases: the
     analysis, the simulator and ``planners.two_bases``; ``Robot.active_base`` refuses them for the
     one-base commands with one line). The generic projection
-    (``mcdpr_sim.analytic.projection``) handles them. The commands need 4 cables: see
+    (``mcdpr_sim.analytic.projection``) handles them. The commands take 4 to 8 cables: see
     ``require_supported``, which ``load_robot`` applies.
     """
     check_keys(data, ROBOT_KEYS, "", RobotFileError)

@@ -2,34 +2,18 @@
 bit for bit: default robot, a friction robot with a finite accel_max (worst case over +-A), the
 asymmetric robot."""
 
-import dataclasses
 
 import numpy as np
 import pytest
+from support import assert_same_maps, reduced_task
 
 from mcdpr_sim.robot import default_robot
 from mcdpr_sim.robot.description import load_robot
 from mcdpr_sim.robot.shipped import ROBOTS_DIR
 from planners.maps import _aws_halfspaces, _lines, build_maps
-from planners.task import default_task, task_from_dict
-
-FIELDS = ("a", "b", "x_lo", "x_hi", "n_lines")
+from planners.task import task_from_dict
 
 
-def reduced_task(points=12, t_step=0.25, rho_step=0.004):
-    """The paper path on a coarser grid (the maps' equality does not depend on the grid size)."""
-    task = default_task()
-    return dataclasses.replace(task, segments=tuple(dataclasses.replace(s, n_points=points) for s in task.segments),
-                               t_step=t_step, rho_step=rho_step)
-
-
-def assert_same_maps(a, b):
-    for which in ("mu", "nu"):
-        for f in FIELDS:
-            x, y = getattr(getattr(a, which), f), getattr(getattr(b, which), f)
-            assert x.shape == y.shape and np.array_equal(x, y), (which, f)
-        assert getattr(a, which).x_range == getattr(b, which).x_range
-    assert np.array_equal(a.n_computed, b.n_computed) and a.n_configurations == b.n_configurations
 
 
 @pytest.mark.parametrize("name", ["planar_fastkit", "planar_fastkit_friction", "asymmetric"])

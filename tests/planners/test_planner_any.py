@@ -121,7 +121,9 @@ def test_cli_refuses_five_cables_on_a_base_at_load_time(tmp_path, capsys):
     text = (ROBOTS_DIR / "six_cables.toml").read_text()
     # Move c12 and c32 (exits "upper" and "middle", which mb1 has too) to mb1: 5 cables on one base.
     for name in ("c12", "c32"):
-        text = text.replace(f'name = "{name}"\nbase = "mb2"', f'name = "{name}"\nbase = "mb1"')
+        moved = text.replace(f'name = "{name}"\nbase = "mb2"', f'name = "{name}"\nbase = "mb1"')
+        assert moved != text, f"{name} not found on mb2 in six_cables.toml"
+        text = moved
     bad = tmp_path / "five_on_a_base.toml"
     bad.write_text(text)
     for argv in (["plan", "--robot", str(bad), "--out", str(tmp_path / "p")],

@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from support import assert_same_maps, reduced_task
 
 import planners.maps as maps_mod
 from mcdpr_sim.robot import default_robot
@@ -16,22 +17,7 @@ from planners.dp import solve
 from planners.maps import build_maps
 from planners.task import default_task
 
-FIELDS = ("a", "b", "x_lo", "x_hi", "n_lines")
 
-
-def reduced_task(points=12, t_step=0.25, rho_step=0.004):
-    task = default_task()
-    return dataclasses.replace(task, segments=tuple(dataclasses.replace(s, n_points=points) for s in task.segments),
-                               t_step=t_step, rho_step=rho_step)
-
-
-def assert_same_maps(a, b):
-    for which in ("mu", "nu"):
-        for f in FIELDS:
-            x, y = getattr(getattr(a, which), f), getattr(getattr(b, which), f)
-            assert x.shape == y.shape and x.dtype == y.dtype and np.array_equal(x, y), (which, f)
-        assert getattr(a, which).x_range == getattr(b, which).x_range
-    assert np.array_equal(a.n_computed, b.n_computed) and a.n_configurations == b.n_configurations
 
 
 @pytest.mark.parametrize("name", ["planar_fastkit", "planar_fastkit_friction", "asymmetric"])

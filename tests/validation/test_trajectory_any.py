@@ -80,7 +80,9 @@ def test_trajectory_case_runs_and_its_margins_agree(any_cases, robot):
     # margin. The plan's mu (a_b = 0) cannot see it, but the analytic tipping margin with the base's
     # measured inertia (series tip_analytic) is negative on that row before the onset: the physics
     # agrees with the analysis; the quasi-static plan is what disagrees (a finite accel_max removes it).
-    if sim["cause"] is not None:
+    if sim["cause"] is None:                  # no tip: then the margins must track, as two_active's
+        assert r["event_agree"] and r["mu_track_max_abs"] <= TOL.mu_track_abs
+    else:
         assert sim["cause"] == "tipping" and sim["subject"] == "mb2"
         row = [n for n in statics.base_row_names(robot_named(robot)) if "tipping" in n].index(sim["rows"][0])
         t, tip = np.array(r["series"]["t"]), np.array(r["series"]["tip_analytic"])
