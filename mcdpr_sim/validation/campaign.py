@@ -490,8 +490,9 @@ def _trajectory_consistency(r: dict, case: TrajectoryCase) -> None:
     _require((p["plan_point"] is None) == (p["plan_point_time"] is None), "plan_point and plan_point_time")
     _require(r["event_expected"] == (p["t_mu"] is not None), "event_expected disagrees with predicted.t_mu")
     _require(r["event_seen"] == (sim["cause"] is not None), "event_seen disagrees with the simulated event")
-    _require(r["event_agree"] == (r["event_expected"] == r["event_seen"]), "event_agree")
     both = r["event_expected"] and r["event_seen"]
+    _require(r["event_agree"] == (abs(r["onset_error_s"]) <= TOL.traj_onset_s if both
+                                  else r["event_expected"] == r["event_seen"]), "event_agree")
     for k in ("onset_error_s", "rows_match", "kind_match"):
         _require((k in r) == both, f"{k} must be present exactly when an event was both predicted and seen")
     if both:

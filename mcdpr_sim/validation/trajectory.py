@@ -41,6 +41,7 @@ from .cases import TRAJECTORY_ROBOT as ROBOT
 from .cases import TRAJECTORY_TASKS, TrajectoryCase, case_dict, robot_named
 from .margins import tension_margins, tipping_margin_error, tipping_margins
 from .static import CONTROLLER_CAUSES, _first_event, _sim_rows, kind_of, seated_steps
+from .tolerances import TOL
 
 
 def _sha(path: Path) -> str:
@@ -195,6 +196,9 @@ def run_trajectory_case(case: TrajectoryCase) -> dict:
         out["onset_error_s"] = ev.onset - t_mu
         out["rows_match"] = set(pred["rows"]) <= set(simd["rows"])
         out["kind_match"] = set(pred["kinds"]) <= set(simd["kinds"])
+        # An event far from the predicted onset is another event (e.g. a tip in the lead-in), not
+        # the predicted one: it does not count as agreement.
+        out["event_agree"] = bool(abs(out["onset_error_s"]) <= TOL.traj_onset_s)
     other = [e for e in res.events if e.cause not in CONTROLLER_CAUSES]
     out["other_events"] = [f"{e.cause.value} {e.subject} at {e.time:.3f} s" for e in other]
     # Measured margins along the plan (tipping from foot forces; tensions) beside the analytic ones.
