@@ -281,7 +281,7 @@ def test_quiet_hides_the_compile_notice_and_its_bar(monkeypatch, capsys):
     from mcdpr_sim import compiled
     from mcdpr_sim.cli import _stderr_log, _warm_up
 
-    monkeypatch.setattr(compiled, "uncached_layers", lambda: ["analytic"])
+    monkeypatch.setattr(compiled, "uncached_layers", lambda layers=None: ["analytic"])
     monkeypatch.setitem(compiled.WARM_UPS, "analytic", lambda: None)
     with _stderr_log(0):
         _warm_up(SimpleNamespace(quiet=False), ("analytic",))
