@@ -290,7 +290,7 @@ def _fused_shared(sl: slice):
 
 def _shared_array(n: int, dtype, shared: bool) -> np.ndarray:
     """(n,) uninitialised; ``shared``: in an anonymous shared mapping that forked workers write into."""
-    if not shared:
+    if not shared or not hasattr(mmap, "MAP_SHARED"):      # no shared mappings (not POSIX): no fork either
         return np.empty(n, dtype)
     mm = mmap.mmap(-1, max(np.dtype(dtype).itemsize * n, 8), flags=mmap.MAP_SHARED)
     return np.frombuffer(mm, dtype, count=n)
