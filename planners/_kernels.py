@@ -267,21 +267,12 @@ def segment_pass(a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_nu, nl_n
                 for r in range(R):
                     V[r, j] = -np.inf
                 continue
-            lm, hm, ln, hn = lo_mu[k, j], hi_mu[k, j], lo_nu[k, j], hi_nu[k, j]
             for r in range(R):
                 v = -np.inf
-                x = x_mu[r]
-                if W[r, j] > -np.inf and x >= lm and x <= hm:
-                    m = np.inf
-                    for l in range(nm):
-                        m = min(m, a_mu[k, j, l] - b_mu[k, j, l] * x)
-                    y = x_nu[r]
-                    if m >= 0 and y >= ln and y <= hn:
-                        q = np.inf
-                        for l in range(nn):
-                            q = min(q, a_nu[k, j, l] - b_nu[k, j, l] * y)
-                        if q >= 0:
-                            v = wk * m if i == 0 else wk * m + W[r, j]
+                if W[r, j] > -np.inf:
+                    m = _stage_margin(a_mu, b_mu, lo_mu, hi_mu, nm, a_nu, b_nu, lo_nu, hi_nu, nn, k, j, x_mu[r], x_nu[r])
+                    if m > -np.inf:
+                        v = wk * m if i == 0 else wk * m + W[r, j]
                 V[r, j] = v
     return V
 
@@ -346,24 +337,15 @@ def _segment_rows(rows, a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_n
                 jmin, jmax = min(jmin, a), max(jmax, b)
         nm, nn, wk = nl_mu[k], nl_nu[k], weight[k]
         for j in range(jmin, jmax):
-            lm, hm, ln, hn = lo_mu[k, j], hi_mu[k, j], lo_nu[k, j], hi_nu[k, j]
             for q in range(nr):
                 if j < c0[q] or j >= c1[q]:
                     continue
                 r = rows[q]
                 v = -np.inf
-                x = x_mu[r]
-                if W[q, j] > -np.inf and x >= lm and x <= hm:
-                    m = np.inf
-                    for l in range(nm):
-                        m = min(m, a_mu[k, j, l] - b_mu[k, j, l] * x)
-                    y = x_nu[r]
-                    if m >= 0 and y >= ln and y <= hn:
-                        qq = np.inf
-                        for l in range(nn):
-                            qq = min(qq, a_nu[k, j, l] - b_nu[k, j, l] * y)
-                        if qq >= 0:
-                            v = wk * m if i == 0 else wk * m + W[q, j]
+                if W[q, j] > -np.inf:
+                    m = _stage_margin(a_mu, b_mu, lo_mu, hi_mu, nm, a_nu, b_nu, lo_nu, hi_nu, nn, k, j, x_mu[r], x_nu[r])
+                    if m > -np.inf:
+                        v = wk * m if i == 0 else wk * m + W[q, j]
                 V[r, j] = v
                 if v > -np.inf:
                     lo[q], hi[q] = min(lo[q], j), max(hi[q], j)
@@ -852,11 +834,21 @@ def accel_path(g, jm, ca, rest_in, start, JM, back, boff, bslo):  # pragma: no c
 @numba.njit(cache=True, inline="always")
 def _margin(a, b, lo, hi, nl, k, j, x):  # pragma: no cover - compiled
     """``evaluate_lines`` at one cell (k, j) and one x: min_l (a - b x) if x in [lo, hi] and >= 0, else -inf."""
+    if not (x >= lo[k, j] and x <= hi[k, j]):
+        return -np.inf
     q = np.inf
     for l in range(nl):
         q = min(q, a[k, j, l] - b[k, j, l] * x)
-    if x >= lo[k, j] and x <= hi[k, j] and q >= 0:
-        return q
+    return q if q >= 0 else -np.inf
+
+
+@numba.njit(cache=True, inline="always")
+def _stage_margin(a_mu, b_mu, lo_mu, hi_mu, nm, a_nu, b_nu, lo_nu, hi_nu, nn, k, j, x, y):  # pragma: no cover
+    """The stage value's margin at cell (k, j): mu at x where mu >= 0 and nu >= 0 at y, else -inf (nu
+    only evaluated where mu is feasible). Every pass of the window DP evaluates its cells with it."""
+    mu = _margin(a_mu, b_mu, lo_mu, hi_mu, nm, k, j, x)
+    if mu > -np.inf and _margin(a_nu, b_nu, lo_nu, hi_nu, nn, k, j, y) > -np.inf:
+        return mu
     return -np.inf
 
 
@@ -895,11 +887,8 @@ def window_scheme(a_mu, b_mu, lo_mu, hi_mu, nl_mu, a_nu, b_nu, lo_nu, hi_nu, nl_
         nc = min(n_comp[k], N)
         for j in range(nc):
             if V[k, j] > -np.inf:
-                mu = _margin(a_mu, b_mu, lo_mu, hi_mu, nm, k, j, xm)
-                g = -np.inf
-                if mu > -np.inf:
-                    nu = _margin(a_nu, b_nu, lo_nu, hi_nu, nn, k, j, xn)
-                    g = wk * mu if nu >= 0 else -np.inf
+                mu = _stage_margin(a_mu, b_mu, lo_mu, hi_mu, nm, a_nu, b_nu, lo_nu, hi_nu, nn, k, j, xm, xn)
+                g = wk * mu if mu > -np.inf else -np.inf
                 V[k, j] = g if k == 0 else g + V[k, j]
                 live = live or V[k, j] > -np.inf
         for j in range(nc, N):
