@@ -495,6 +495,13 @@ class EfficiencyMaps:
         return np.where(nu >= 0, mu, -np.inf)
 
 
+def time_variable_ranges(task: Task) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(x_min, x_max) of x = T^-2 (mu's lines) and of y = 1 / T (nu's) over the task's time grids (s)."""
+    tgrid = np.concatenate([task.time_grid(s) for s in range(len(task.segments))])
+    return ((float(tgrid.max()) ** -2, float(tgrid.min()) ** -2),
+            (float(tgrid.max()) ** -1, float(tgrid.min()) ** -1))
+
+
 def reach_bounds(robot: Robot, task: Task, samples: PathSamples) -> np.ndarray:
     """Upper bound [K] m of rho_2 reachable from rho_min at each point within the time bounds."""
     j = robot.active_base
@@ -721,9 +728,7 @@ def build_maps(robot: Robot, task: Task, *, rho_step: float | None = None, reach
     rho_fixed = robot.default_rho()
     c, e = samples.wrench_affine()
     v = samples.twist_affine()
-    tgrid = np.concatenate([task.time_grid(s) for s in range(len(task.segments))])
-    x_mu = (float(tgrid.max()) ** -2, float(tgrid.min()) ** -2)
-    x_nu = (float(tgrid.max()) ** -1, float(tgrid.min()) ** -1)
+    x_mu, x_nu = time_variable_ranges(task)
     rws_box, rts_box = np.array(task.rws_box), np.array(task.rts_box)
 
     if fused is None:

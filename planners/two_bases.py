@@ -59,7 +59,7 @@ from mcdpr_sim.robot.errors import InputError
 from . import _two_bases_kernels as _k2
 from .dp import CELL_RTOL, stage_weights, window_cells
 from .export import SPEED_TOL, plan_common
-from .maps import MarginLines, _lines
+from .maps import MarginLines, _lines, time_variable_ranges
 from .pareto import Front, Solution, front, select
 from .task import Task, check_time_grid, require_plannable
 from .timesets import TimeSets
@@ -190,9 +190,7 @@ def build_two_base_maps(robot: Robot, task: Task, steps: tuple[float, float] | N
     rho_fixed = robot.default_rho()
     c, e = samples.wrench_affine()
     v = samples.twist_affine()
-    tgrid = np.concatenate([task.time_grid(s) for s in range(len(task.segments))])
-    x_mu = (float(tgrid.max()) ** -2, float(tgrid.min()) ** -2)
-    x_nu = (float(tgrid.max()) ** -1, float(tgrid.min()) ** -1)
+    x_mu, x_nu = time_variable_ranges(task)
     rws_box, rts_box = np.array(task.rws_box, float), np.array(task.rts_box, float)
     parts = []
     for i in range(0, len(kk), chunk):
