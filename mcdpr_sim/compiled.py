@@ -36,16 +36,15 @@ import os
 #: The modules whose numba kernels each layer's warm-up compiles. "validation": the kernels only the
 #: campaign's other robots reach (the six-cable robot's active-set distribution, the shifting AWS of
 #: the robots with more than four cables or two active bases, batched for the planner), and the
-#: argument types of the campaign's own calls.
+#: argument types of the campaign's own calls. In the order the layers start compiling in (in
+#: parallel: the longest first; validation last, as it calls the analytic and control kernels too
+#: and finds more of them cached by then).
 KERNEL_MODULES = {
+    "planner": ("planners._kernels", "planners._fused_kernels"),
     "analytic": ("mcdpr_sim.analytic._polytope_kernels", "mcdpr_sim.analytic._tension_set_kernels"),
     "control": ("mcdpr_sim.control._distribution_kernels", "mcdpr_sim.control._loop_kernels"),
-    "planner": ("planners._kernels", "planners._fused_kernels"),
     "validation": ("mcdpr_sim.analytic._shifting_kernels", "mcdpr_sim.control._active_set_kernels"),
 }
-#: The order the layers start compiling in (in parallel: the longest first; validation last, as it
-#: calls the analytic and control kernels too and finds more of them cached by then).
-ORDER = ("planner", "analytic", "control", "validation")
 
 LOG = logging.getLogger("mcdpr.compiled")
 
@@ -379,11 +378,6 @@ class WarmUpError(RuntimeError):
             f"{layer} (exit {rc}): {line}" for (layer, rc, _), line in zip(failures, last)))
 
 
-def _todo(layers) -> list[str]:
-    return sorted(uncached_layers(layers),
-                  key=lambda layer: ORDER.index(layer) if layer in ORDER else len(ORDER))
-
-
 def warm_up(layers=("analytic", "control", "planner", "validation"), progress: bool = True,
             jobs: int | None = None) -> list[str]:
     """Compile (and cache) the kernels of ``layers`` that numba has not cached; returns the layers
@@ -392,10 +386,10 @@ def warm_up(layers=("analytic", "control", "planner", "validation"), progress: b
     hidden by ``mcdpr -q``), and shows a progress bar, only if there is work. Another process
     warming up the same numba cache (``pytest -n 2``: each test worker) is waited for first: what
     it compiled is then cached here too."""
-    if not _todo(layers):
+    if not uncached_layers(layers):
         return []
     with _locked(_lock_path("warm-up")):
-        todo = _todo(layers)
+        todo = uncached_layers(layers)
         if not todo:
             return []
         jobs = min(len(todo), jobs_default() if jobs is None else max(1, int(jobs)))
